@@ -1,0 +1,12 @@
+import os
+
+from sb3_dfp.common.buffers import MultiHorizonReplayBuffer
+from sb3_dfp.common.wrappers import CumulativeReward, Measure, MeasurementWrapper
+from sb3_dfp.dfp import DFP
+
+# Read version from file
+version_file = os.path.join(os.path.dirname(__file__), "version.txt")
+with open(version_file) as file_handler:
+    __version__ = file_handler.read().strip()
+
+__all__ = ["DFP", "CumulativeReward", "Measure", "MeasurementWrapper", "MultiHorizonReplayBuffer"]

@@ -1,0 +1,235 @@
+"""Replay buffer that computes DFP's multi-horizon measurement targets at sample time."""
+
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import DictReplayBuffer
+from stable_baselines3.common.type_aliases import TensorDict
+from stable_baselines3.common.vec_env import VecNormalize
+
+MEASUREMENTS_KEY = "measurements"
+GOAL_KEY = "goal"
+OBSERVATION_KEY = "observation"
+
+DEFAULT_FUTURE_STEPS = (1, 2, 4, 8, 16, 32)
+# Rejection sampling rounds for ``min_horizon`` before giving up with an error
+_MAX_RESAMPLING_ROUNDS = 1000
+
+
+class MultiHorizonReplayBufferSamples(NamedTuple):
+    observations: TensorDict
+    actions: th.Tensor
+    targets: th.Tensor
+    target_mask: th.Tensor
+
+
+def check_future_steps(future_steps: Sequence[int]) -> tuple[int, ...]:
+    """
+    Check that the future steps (prediction offsets) are strictly increasing positive integers.
+
+    :param future_steps: the offsets ``k`` at which ``m[t + k] - m[t]`` is predicted
+    :return: the offsets as a tuple of Python ints
+    """
+    steps = tuple(future_steps)
+    if len(steps) == 0 or any(isinstance(k, bool) or int(k) != k or k < 1 for k in steps):
+        raise ValueError(
+            f"future_steps must be positive integers, got {steps}: use offsets such as (1, 2, 4, 8, 16, 32)."
+        )
+    if any(later <= earlier for earlier, later in zip(steps, steps[1:], strict=False)):
+        raise ValueError(f"future_steps must be strictly increasing, got {steps}: sort them and remove duplicates.")
+    return tuple(int(k) for k in steps)
+
+
+def check_measurement_space(observation_space: spaces.Space) -> int:
+    """
+    Check that an observation space follows DFP's contract (a Dict with ``measurements`` and ``goal``).
+
+    :param observation_space: the observation space to check
+    :return: the number of measurements
+    """
+    if not isinstance(observation_space, spaces.Dict) or MEASUREMENTS_KEY not in observation_space.spaces:
+        raise ValueError(
+            f"DFP needs a Dict observation with a '{MEASUREMENTS_KEY}' entry, got {observation_space}. "
+            "Wrap the env with sb3_dfp.MeasurementWrapper, e.g. "
+            "make_vec_env(env_id, wrapper_class=MeasurementWrapper)."
+        )
+    measurements = observation_space[MEASUREMENTS_KEY]
+    if not isinstance(measurements, spaces.Box) or len(measurements.shape) != 1:
+        raise ValueError(f"The '{MEASUREMENTS_KEY}' entry must be a 1-D Box of shape (m,), got {measurements}.")
+    goal = observation_space.spaces.get(GOAL_KEY)
+    if not isinstance(goal, spaces.Box) or goal.shape != measurements.shape:
+        raise ValueError(
+            f"The '{GOAL_KEY}' entry must be a Box of the measurements' shape {measurements.shape}, got {goal}: "
+            "give one goal weight per measurement."
+        )
+    return int(measurements.shape[0])
+
+
+class MultiHorizonReplayBuffer(DictReplayBuffer):
+    """
+    Replay buffer for Direct Future Prediction.
+
+    It stores transitions like SB3's ``DictReplayBuffer`` (one column per env) and, when sampling
+    a transition at step ``t``, computes the raw targets ``m[t + k] - m[t]`` for every offset ``k``
+    in ``future_steps`` from the stored rows, never crossing an episode or an env boundary.
+    Past the end of an episode that terminated, the episode's last measurement is repeated
+    (the thesis' choice: a reward received just before the end shows in every later offset);
+    past a time-limit truncation, and past what has been collected so far, the target is masked.
+
+    :param buffer_size: Max number of transitions in the buffer (over all envs)
+    :param observation_space: Observation space, a Dict with ``measurements`` and ``goal``
+    :param action_space: Action space
+    :param device: PyTorch device
+    :param n_envs: Number of parallel environments
+    :param optimize_memory_usage: Not supported, as in ``DictReplayBuffer``
+    :param handle_timeout_termination: Treat time-limit truncations (``info["TimeLimit.truncated"]``)
+        as an unknown future (masked targets) instead of a termination
+    :param future_steps: The offsets ``k`` of the targets ``m[t + k] - m[t]``
+    :param min_horizon: Minimum number of remaining steps in its episode (counting the sampled one)
+        for a transition to be sampled (the thesis uses 1, the DFP paper 4)
+    :param mask_after_termination: Mask the targets past a termination too, instead of repeating
+        the last measurement (the DFP paper's behaviour)
+    """
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Dict,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        n_envs: int = 1,
+        optimize_memory_usage: bool = False,
+        handle_timeout_termination: bool = True,
+        future_steps: Sequence[int] = DEFAULT_FUTURE_STEPS,
+        min_horizon: int = 1,
+        mask_after_termination: bool = False,
+    ):
+        check_measurement_space(observation_space)
+        self.future_steps = check_future_steps(future_steps)
+        if int(min_horizon) != min_horizon or min_horizon < 1:
+            raise ValueError(f"min_horizon must be an integer >= 1, got {min_horizon}.")
+        super().__init__(
+            buffer_size,
+            observation_space,
+            action_space,
+            device=device,
+            n_envs=n_envs,
+            optimize_memory_usage=optimize_memory_usage,
+            handle_timeout_termination=handle_timeout_termination,
+        )
+        # Targets only need the measurements of the next observations: drop the other arrays
+        # (their zero pages were never written, so this frees them before they cost memory)
+        self.next_observations = {MEASUREMENTS_KEY: self.next_observations[MEASUREMENTS_KEY]}
+        self.min_horizon = int(min_horizon)
+        self.mask_after_termination = mask_after_termination
+        # How many rows after a sampled one are looked at to find its episode's end
+        self._window = max(self.future_steps[-1], self.min_horizon)
+
+    def add(  # type: ignore[override]
+        self,
+        obs: dict[str, np.ndarray],
+        next_obs: dict[str, np.ndarray],
+        action: np.ndarray,
+        reward: np.ndarray,
+        done: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        for name, measurements in (("observation", obs[MEASUREMENTS_KEY]), ("next observation", next_obs[MEASUREMENTS_KEY])):
+            if not np.all(np.isfinite(measurements)):
+                raise ValueError(
+                    f"A non-finite measurement reached the replay buffer in the {name}: {measurements}. "
+                    "Make the measurement function return finite values (clip them or replace NaN)."
+                )
+        super().add(obs, next_obs, action, reward, done, infos)
+
+    def truncate_last_trajectory(self) -> None:
+        """
+        End the episode being collected in every env as a time-limit truncation.
+
+        Called when the envs are reset while an episode is open (a new ``learn()``,
+        or a replay buffer loaded for another run), so that its targets never run
+        into the next episode's rows.
+        """
+        if self.pos == 0 and not self.full:
+            return
+        last = (self.pos - 1) % self.buffer_size
+        open_episode = self.dones[last] == 0
+        self.dones[last, open_episode] = 1.0
+        self.timeouts[last, open_episode] = 1.0
+
+    def sample(self, batch_size: int, env: VecNormalize | None = None) -> MultiHorizonReplayBufferSamples:  # type: ignore[override]
+        """
+        Sample transitions with their multi-horizon targets.
+
+        :param batch_size: Number of transitions to sample
+        :param env: associated VecEnv, to normalize the observations when sampling
+        :return: observations, actions, raw targets ``m[t + k] - m[t]`` of shape
+            (batch_size, len(future_steps), n_measurements) and their mask (batch_size, len(future_steps))
+        """
+        if self.size() == 0:
+            raise ValueError("Cannot sample from an empty replay buffer: collect transitions first (learning_starts > 0).")
+        rows, env_indices = self._draw(batch_size)
+        episode_end, n_written = self._find_episode_end(rows, env_indices)
+        for _ in range(_MAX_RESAMPLING_ROUNDS):
+            too_short = np.minimum(episode_end + 1, n_written) < self.min_horizon
+            if not too_short.any():
+                break
+            rows[too_short], env_indices[too_short] = self._draw(int(too_short.sum()))
+            episode_end[too_short], n_written[too_short] = self._find_episode_end(rows[too_short], env_indices[too_short])
+        else:
+            raise ValueError(
+                f"Could not sample transitions with at least min_horizon={self.min_horizon} remaining steps: "
+                "the stored episodes are too short. Lower min_horizon or collect longer episodes."
+            )
+        return self._get_samples(rows, env_indices, episode_end, n_written, env)
+
+    def _draw(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        upper_bound = self.buffer_size if self.full else self.pos
+        return np.random.randint(0, upper_bound, size=n), np.random.randint(0, self.n_envs, size=n)
+
+    def _find_episode_end(self, rows: np.ndarray, env_indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """
+        :return: for each sampled row, how many rows after it its episode's last stored row is
+            (``self._window`` when no end is within the window), and how many rows of its env
+            have been written from it on (itself included)
+        """
+        # Rows newer than a sampled one, up to the write position (older data lies beyond it;
+        # an episode end found there is past ``n_written``, where every target is masked anyway)
+        n_written = (self.pos - 1 - rows) % self.buffer_size + 1
+        window_rows = (rows[:, None] + np.arange(self._window)) % self.buffer_size
+        ends = self.dones[window_rows, env_indices[:, None]] > 0
+        episode_end = np.where(ends.any(axis=1), ends.argmax(axis=1), self._window)
+        return episode_end, n_written
+
+    def _get_samples(  # type: ignore[override]
+        self,
+        rows: np.ndarray,
+        env_indices: np.ndarray,
+        episode_end: np.ndarray,
+        n_written: np.ndarray,
+        env: VecNormalize | None = None,
+    ) -> MultiHorizonReplayBufferSamples:
+        steps = np.asarray(self.future_steps)[None, :]
+        # m[t + k] is the next measurement of row t + k - 1, or, past the episode's end,
+        # of its last row (the final observation), which is repeated after a termination
+        source = np.minimum(steps - 1, episode_end[:, None])
+        past_end = steps - 1 > episode_end[:, None]
+        last_row = (rows + np.minimum(episode_end, self._window - 1)) % self.buffer_size
+        unknown_future = np.logical_or(self.mask_after_termination, self.timeouts[last_row, env_indices] > 0)
+        target_mask = (source < n_written[:, None]) & ~(past_end & unknown_future[:, None])
+
+        future = self.next_observations[MEASUREMENTS_KEY][(rows[:, None] + source) % self.buffer_size, env_indices[:, None]]
+        current = self.observations[MEASUREMENTS_KEY][rows, env_indices]
+        targets = np.where(target_mask[..., None], future - current[:, None, :], 0.0).astype(np.float32)
+
+        obs = self._normalize_obs({key: obs[rows, env_indices] for key, obs in self.observations.items()}, env)
+        assert isinstance(obs, dict)
+        return MultiHorizonReplayBufferSamples(
+            observations={key: self.to_torch(value) for key, value in obs.items()},
+            actions=self.to_torch(self.actions[rows, env_indices]),
+            targets=self.to_torch(targets),
+            target_mask=th.as_tensor(target_mask, device=self.device),
+        )

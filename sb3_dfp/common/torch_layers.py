@@ -1,0 +1,123 @@
+"""Network layers shared by DFP and Ensemble-DFP."""
+
+import math
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.preprocessing import is_image_space
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+
+class DFPLeakyReLU(nn.LeakyReLU):
+    """Leaky ReLU with the negative slope of the DFP paper (0.2)."""
+
+    def __init__(self) -> None:
+        super().__init__(negative_slope=0.2)
+
+
+class DFPCnn(BaseFeaturesExtractor):
+    """
+    The DFP paper's perception module for images: conv 32@8x8/4, 64@4x4/2, 64@3x3/1, then fc 512,
+    with leaky ReLUs.
+
+    :param observation_space: an image space, channels first
+    :param features_dim: size of the last layer
+    """
+
+    def __init__(self, observation_space: spaces.Box, features_dim: int = 512) -> None:
+        if not is_image_space(observation_space, check_channels=False):
+            raise ValueError(f"CnnPolicy needs an image 'observation' (uint8, (C, H, W)), got {observation_space}.")
+        super().__init__(observation_space, features_dim)
+        n_channels = observation_space.shape[0]
+        self.cnn = nn.Sequential(
+            nn.Conv2d(n_channels, 32, kernel_size=8, stride=4),
+            DFPLeakyReLU(),
+            nn.Conv2d(32, 64, kernel_size=4, stride=2),
+            DFPLeakyReLU(),
+            nn.Conv2d(64, 64, kernel_size=3, stride=1),
+            DFPLeakyReLU(),
+            nn.Flatten(),
+        )
+        with th.no_grad():
+            n_flatten = self.cnn(th.as_tensor(observation_space.sample()[None]).float()).shape[1]
+        self.linear = nn.Sequential(nn.Linear(n_flatten, features_dim), DFPLeakyReLU())
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        return self.linear(self.cnn(observations))
+
+
+class EnsembleLinear(nn.Module):
+    """
+    ``n_members`` independent linear layers applied in one batched matmul.
+
+    :param n_members: number of independent layers
+    :param in_features: input size of each
+    :param out_features: output size of each
+    """
+
+    def __init__(self, n_members: int, in_features: int, out_features: int) -> None:
+        super().__init__()
+        self.weight = nn.Parameter(th.empty(n_members, in_features, out_features))
+        self.bias = nn.Parameter(th.empty(n_members, 1, out_features))
+        # nn.Linear's default initialisation, drawn independently for every member
+        bound = 1.0 / math.sqrt(in_features)
+        nn.init.uniform_(self.weight, -bound, bound)
+        nn.init.uniform_(self.bias, -bound, bound)
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        """
+        :param x: input of shape (n_members, batch, in_features)
+        :return: output of shape (n_members, batch, out_features)
+        """
+        return th.baddbmm(self.bias, x, self.weight)
+
+
+class PredictionStreams(nn.Module):
+    """
+    DFP's expectation stream E and action stream A on the joint vector, replicated ``n_members``
+    times: ``prediction[a] = E + (A[a] - mean over actions of A)``.
+
+    The hidden layers of both streams of every member run as one batched layer
+    (groups ``0..n_members-1`` are the expectation streams, the next ones the action streams).
+
+    :param joint_dim: size of the joint vector
+    :param stream_arch: hidden layer sizes of each stream
+    :param n_actions: number of discrete actions
+    :param n_outputs: predictions per action (future steps x measurements)
+    :param n_members: number of ensemble members
+    :param activation_fn: activation after each hidden layer (the output layers are linear)
+    """
+
+    def __init__(
+        self,
+        joint_dim: int,
+        stream_arch: list[int],
+        n_actions: int,
+        n_outputs: int,
+        n_members: int = 1,
+        activation_fn: type[nn.Module] = DFPLeakyReLU,
+    ) -> None:
+        super().__init__()
+        self.n_members = n_members
+        self.n_actions = n_actions
+        self.n_outputs = n_outputs
+        sizes = [joint_dim, *stream_arch]
+        hidden: list[nn.Module] = []
+        for in_features, out_features in zip(sizes[:-1], sizes[1:], strict=True):
+            hidden += [EnsembleLinear(2 * n_members, in_features, out_features), activation_fn()]
+        self.hidden = nn.Sequential(*hidden)
+        self.expectation = EnsembleLinear(n_members, sizes[-1], n_outputs)
+        self.action = EnsembleLinear(n_members, sizes[-1], n_actions * n_outputs)
+
+    def forward(self, joint: th.Tensor) -> th.Tensor:
+        """
+        :param joint: the joint vector, shape (batch, joint_dim)
+        :return: predictions of shape (batch, n_members, n_actions, n_outputs)
+        """
+        batch_size = joint.shape[0]
+        features = self.hidden(joint.expand(2 * self.n_members, *joint.shape))
+        expectation = self.expectation(features[: self.n_members])
+        action = self.action(features[self.n_members :]).view(self.n_members, batch_size, self.n_actions, self.n_outputs)
+        prediction = expectation.unsqueeze(2) + action - action.mean(dim=2, keepdim=True)
+        return prediction.transpose(0, 1)

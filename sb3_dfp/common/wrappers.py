@@ -1,0 +1,143 @@
+"""Gymnasium wrappers that turn an env into DFP's dict observation."""
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from sb3_dfp.common.buffers import GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY
+
+MeasureFunction = Callable[[Any, float, dict[str, Any]], Any]
+
+GOAL_SPACES = ("pos", "pos-neg")
+
+
+class Measure(ABC):
+    """
+    A measurement function that keeps state within an episode (a cumulative reward, a counter...).
+
+    The wrapper calls :meth:`reset` at every episode start, then the measure with
+    ``(observation, reward, info)`` after the reset (with reward 0) and after every step.
+
+    :param n_measurements: how many measurements the function returns
+    """
+
+    n_measurements: int
+
+    def reset(self) -> None:  # noqa: B027 (stateless measures need no reset)
+        """Forget the previous episode."""
+
+    @abstractmethod
+    def __call__(self, observation: Any, reward: float, info: dict[str, Any]) -> np.ndarray:
+        """Return the measurements, shape (n_measurements,)."""
+
+
+class CumulativeReward(Measure):
+    """The episode's return so far, as the only measurement."""
+
+    n_measurements = 1
+
+    def __init__(self) -> None:
+        self.episode_return = 0.0
+
+    def reset(self) -> None:
+        self.episode_return = 0.0
+
+    def __call__(self, observation: Any, reward: float, info: dict[str, Any]) -> np.ndarray:
+        self.episode_return += float(reward)
+        return np.array([self.episode_return])
+
+
+class MeasurementWrapper(gym.Wrapper):
+    """
+    Give an env DFP's dict observation: ``measurements`` (a few scalars whose future changes DFP
+    predicts), ``goal`` (the weight of each measurement in the objective) and, unless told
+    otherwise, the env's own observation under ``observation``.
+
+    :param env: the env to wrap
+    :param measure: a function of ``(observation, reward, info)`` giving the measurements, or a
+        :class:`Measure` (which is reset at each episode start). Default: the cumulative reward.
+    :param n_measurements: how many measurements ``measure`` returns (read from a :class:`Measure`)
+    :param goal: the fixed goal, one weight per measurement (default: all ones)
+    :param goal_space: draw a new goal for every episode instead, uniformly from [0, 1] ("pos")
+        or [-1, 1] ("pos-neg") per measurement (goal-agnostic training, as in the thesis)
+    :param keep_observation: keep the env's own observation under ``observation``
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        measure: MeasureFunction | None = None,
+        n_measurements: int | None = None,
+        goal: Sequence[float] | np.ndarray | None = None,
+        goal_space: str | None = None,
+        keep_observation: bool = True,
+    ):
+        super().__init__(env)
+        self.measure = CumulativeReward() if measure is None else measure
+        if n_measurements is None:
+            n_measurements = getattr(self.measure, "n_measurements", None)
+        if n_measurements is None:
+            raise ValueError("Pass n_measurements: how many values the measure function returns.")
+        self.n_measurements = int(n_measurements)
+        if goal_space is not None and goal_space not in GOAL_SPACES:
+            raise ValueError(f"goal_space must be one of {GOAL_SPACES} or None (a fixed goal), got {goal_space!r}.")
+        self.goal_space = goal_space
+        self.goal = self._check_goal(np.ones(self.n_measurements) if goal is None else goal)
+        self.keep_observation = keep_observation
+
+        unbounded = spaces.Box(-np.inf, np.inf, shape=(self.n_measurements,), dtype=np.float32)
+        entries: dict[str, spaces.Space] = {MEASUREMENTS_KEY: unbounded, GOAL_KEY: unbounded}
+        if keep_observation:
+            entries[OBSERVATION_KEY] = env.observation_space
+        self.observation_space = spaces.Dict(entries)
+
+    def _check_goal(self, goal: Sequence[float] | np.ndarray) -> np.ndarray:
+        goal_array = np.asarray(goal, dtype=np.float32).reshape(-1)
+        if goal_array.shape != (self.n_measurements,):
+            raise ValueError(
+                f"The goal has {goal_array.size} weights but there are {self.n_measurements} measurements: "
+                "give one weight per measurement."
+            )
+        return goal_array
+
+    def set_goal(self, goal: Sequence[float] | np.ndarray) -> None:
+        """
+        Fix the goal from the next observation on (and stop drawing goals per episode).
+        Through a VecEnv: ``vec_env.env_method("set_goal", goal)``.
+
+        :param goal: one weight per measurement
+        """
+        self.goal = self._check_goal(goal)
+        self.goal_space = None
+
+    def _measurements(self, observation: Any, reward: SupportsFloat, info: dict[str, Any]) -> np.ndarray:
+        measurements = np.asarray(self.measure(observation, float(reward), info), dtype=np.float32).reshape(-1)
+        if measurements.shape != (self.n_measurements,):
+            raise ValueError(
+                f"The measure function returned {measurements.size} values, expected n_measurements={self.n_measurements}."
+            )
+        return measurements
+
+    def _dict_observation(self, observation: Any, measurements: np.ndarray) -> dict[str, Any]:
+        dict_observation = {MEASUREMENTS_KEY: measurements, GOAL_KEY: self.goal.copy()}
+        if self.keep_observation:
+            dict_observation[OBSERVATION_KEY] = observation
+        return dict_observation
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
+        observation, info = self.env.reset(seed=seed, options=options)
+        if isinstance(self.measure, Measure):
+            self.measure.reset()
+        if self.goal_space is not None:
+            low = 0.0 if self.goal_space == "pos" else -1.0
+            self.goal = self.np_random.uniform(low, 1.0, size=self.n_measurements).astype(np.float32)
+        return self._dict_observation(observation, self._measurements(observation, 0.0, info)), info
+
+    def step(self, action: Any) -> tuple[dict[str, Any], SupportsFloat, bool, bool, dict[str, Any]]:
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        measurements = self._measurements(observation, reward, info)
+        return self._dict_observation(observation, measurements), reward, terminated, truncated, info

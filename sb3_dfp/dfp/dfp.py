@@ -1,0 +1,372 @@
+import io
+import pathlib
+import warnings
+from collections.abc import Sequence
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import FloatSchedule, LinearSchedule
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_dfp.common.buffers import (
+    DEFAULT_FUTURE_STEPS,
+    MEASUREMENTS_KEY,
+    MultiHorizonReplayBuffer,
+    MultiHorizonReplayBufferSamples,
+    check_future_steps,
+    check_measurement_space,
+)
+from sb3_dfp.common.utils import StepSchedule
+from sb3_dfp.common.wrappers import MeasurementWrapper
+from sb3_dfp.dfp.policies import DEFAULT_TEMPORAL_COEFFICIENTS, CnnPolicy, DFPPolicy, MlpPolicy, MultiInputPolicy
+
+SelfDFP = TypeVar("SelfDFP", bound="DFP")
+
+
+def _check_fraction(name: str, value: float, allow_zero: bool = True) -> None:
+    if not (0.0 <= value <= 1.0) or (value == 0.0 and not allow_zero):
+        interval = "[0, 1]" if allow_zero else "(0, 1]"
+        raise ValueError(f"{name} must be in {interval}, got {value}.")
+
+
+class DFP(OffPolicyAlgorithm):
+    """
+    Direct Future Prediction (DFP): learns to predict how the measurements will change at
+    several future offsets for every action, and acts by the argmax of a goal applied to
+    these predictions. The goal is an input, so it can be changed at test time.
+
+    Paper: https://arxiv.org/abs/1611.01779 (Dosovitskiy & Koltun, "Learning to Act by Predicting
+    the Future", ICLR 2017). Defaults are those of the thesis "Solving Long Term Planning Problems
+    with Direct Future Prediction" (University of Oslo, 2021), which follow the paper.
+
+    The observation must be a Dict with ``measurements`` and ``goal`` (see ``MeasurementWrapper``);
+    a plain gymnasium env is wrapped to use its cumulative reward as the only measurement.
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param learning_rate: The learning rate; a float is decayed once by ``lr_decay_factor``
+        after ``lr_decay_fraction`` of the training, a callable of the progress remaining
+        (from 1 to 0) is used as it is
+    :param buffer_size: size of the replay buffer
+    :param learning_starts: how many steps of the model to collect transitions for before learning starts
+    :param batch_size: Minibatch size for each gradient update
+    :param train_freq: Update the model every ``train_freq`` steps. Alternatively pass a tuple of frequency and unit
+        like ``(5, "step")`` or ``(2, "episode")``.
+    :param gradient_steps: How many gradient steps to do after each rollout
+        (-1: as many as steps done in the environment during the rollout)
+    :param future_steps: The offsets ``k`` (in steps) at which the changes ``m[t + k] - m[t]`` are predicted
+    :param temporal_coefficients: The weight of each offset in the objective
+        (zero for auxiliary offsets, which are still trained)
+    :param measurement_scales: Per-measurement scales: the targets (and the measurement inputs)
+        are divided by them before the loss; the goal weights act on the scaled predictions
+    :param min_horizon: Minimum number of remaining steps in its episode for a transition to be sampled
+    :param lr_decay_factor: Factor applied once to a float learning rate (1 for a constant one)
+    :param lr_decay_fraction: Fraction of the training after which the learning rate decays
+    :param exploration_fraction: fraction of entire training period over which the exploration rate is reduced
+    :param exploration_initial_eps: initial value of random action probability
+    :param exploration_final_eps: final value of random action probability
+    :param replay_buffer_class: Replay buffer class to use (a ``MultiHorizonReplayBuffer``)
+    :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation
+        (for instance ``mask_after_termination=True`` for the DFP paper's targets)
+    :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
+        the reported success rate, mean episode length, and mean reward over
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation (layer sizes...)
+    :param verbose: the verbosity level: 0 no output, 1 info, 2 debug
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run.
+        Setting it to auto, the code will be run on the GPU if possible.
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    # Linear schedule will be defined in `_setup_model()`
+    exploration_schedule: Schedule
+    policy: DFPPolicy
+    replay_buffer: MultiHorizonReplayBuffer
+
+    def __init__(
+        self,
+        policy: str | type[DFPPolicy],
+        env: GymEnv | str | None,
+        learning_rate: float | Schedule = 1e-4,
+        buffer_size: int = 20_000,
+        learning_starts: int = 1000,
+        batch_size: int = 64,
+        train_freq: int | tuple[int, str] = 4,
+        gradient_steps: int = 1,
+        future_steps: Sequence[int] = DEFAULT_FUTURE_STEPS,
+        temporal_coefficients: Sequence[float] = DEFAULT_TEMPORAL_COEFFICIENTS,
+        measurement_scales: Sequence[float] | None = None,
+        min_horizon: int = 1,
+        lr_decay_factor: float = 0.2,
+        lr_decay_fraction: float = 0.5,
+        exploration_fraction: float = 0.5,
+        exploration_initial_eps: float = 1.0,
+        exploration_final_eps: float = 0.15,
+        replay_buffer_class: type[MultiHorizonReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        self.future_steps = check_future_steps(future_steps)
+        if len(temporal_coefficients) != len(self.future_steps):
+            raise ValueError(
+                f"temporal_coefficients has {len(temporal_coefficients)} entries but future_steps has "
+                f"{len(self.future_steps)}: give one coefficient per future step."
+            )
+        if batch_size < 1 or buffer_size < 1:
+            raise ValueError(f"batch_size and buffer_size must be positive, got {batch_size} and {buffer_size}.")
+        if not callable(learning_rate) and learning_rate <= 0:
+            raise ValueError(f"learning_rate must be positive, got {learning_rate}.")
+        _check_fraction("lr_decay_factor", lr_decay_factor, allow_zero=False)
+        _check_fraction("lr_decay_fraction", lr_decay_fraction)
+        for name, value in (
+            ("exploration_fraction", exploration_fraction),
+            ("exploration_initial_eps", exploration_initial_eps),
+            ("exploration_final_eps", exploration_final_eps),
+        ):
+            _check_fraction(name, value)
+        if replay_buffer_class is not None and not issubclass(replay_buffer_class, MultiHorizonReplayBuffer):
+            raise ValueError(f"DFP needs a MultiHorizonReplayBuffer (or a subclass), got {replay_buffer_class.__name__}.")
+        if isinstance(policy, str):
+            # Resolved here: DFP's own MlpPolicy reads Dict observations, which SB3 refuses for "MlpPolicy"
+            policy = self._get_policy_from_name(policy)  # type: ignore[assignment]
+
+        super().__init__(
+            policy,
+            env,  # type: ignore[arg-type]
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=None,
+            replay_buffer_class=replay_buffer_class or MultiHorizonReplayBuffer,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            sde_support=False,
+            support_multi_env=True,
+        )
+        self.temporal_coefficients = tuple(float(c) for c in temporal_coefficients)
+        self.measurement_scales = None if measurement_scales is None else tuple(float(s) for s in measurement_scales)
+        self.min_horizon = min_horizon
+        self.lr_decay_factor = lr_decay_factor
+        self.lr_decay_fraction = lr_decay_fraction
+        self.exploration_initial_eps = exploration_initial_eps
+        self.exploration_final_eps = exploration_final_eps
+        self.exploration_fraction = exploration_fraction
+        # "epsilon" for the epsilon-greedy exploration
+        self.exploration_rate = 0.0
+        _set_owned_kwargs(
+            self.replay_buffer_kwargs, "replay_buffer_kwargs", future_steps=self.future_steps, min_horizon=self.min_horizon
+        )
+        _set_owned_kwargs(
+            self.policy_kwargs,
+            "policy_kwargs",
+            n_future_steps=len(self.future_steps),
+            temporal_coefficients=self.temporal_coefficients,
+            measurement_scales=self.measurement_scales,
+        )
+
+        if _init_setup_model:
+            self._setup_model()
+
+    @staticmethod
+    def _wrap_env(env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
+        if isinstance(env, VecEnv):
+            check_measurement_space(env.observation_space)
+        elif isinstance(env.observation_space, spaces.Dict):
+            check_measurement_space(env.observation_space)
+        else:
+            warnings.warn(
+                f"The env's observation {env.observation_space} has no measurements: DFP uses the episode's "
+                "cumulative reward as its only measurement, with goal [1]. Wrap the env with "
+                "sb3_dfp.MeasurementWrapper to choose the measurements.",
+                stacklevel=2,
+            )
+            env = MeasurementWrapper(env)  # type: ignore[arg-type]
+        return BaseAlgorithm._wrap_env(env, verbose, monitor_wrapper)
+
+    def _setup_lr_schedule(self) -> None:
+        if callable(self.learning_rate):
+            super()._setup_lr_schedule()
+        else:
+            self.lr_schedule = FloatSchedule(
+                StepSchedule(float(self.learning_rate), self.lr_decay_factor, self.lr_decay_fraction)
+            )
+
+    def _setup_model(self) -> None:
+        if not isinstance(self.action_space, spaces.Discrete):
+            raise ValueError(f"DFP needs a Discrete action space, got {self.action_space}: discretise the actions.")
+        check_measurement_space(self.observation_space)
+        super()._setup_model()
+        self.exploration_schedule = LinearSchedule(
+            self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
+        )
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, Any]:
+        if self.replay_buffer is not None and (reset_num_timesteps or self._last_obs is None):
+            # The envs are about to be reset: the stored episodes end here
+            self.replay_buffer.truncate_last_trajectory()
+        return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+
+    def load_replay_buffer(
+        self,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        truncate_last_traj: bool = True,
+    ) -> None:
+        """
+        Load a replay buffer from a pickle file.
+
+        :param path: Path to the pickled replay buffer.
+        :param truncate_last_traj: End the episodes being collected when the buffer was saved
+            (set to False to continue them with the same, not reset, envs)
+        """
+        super().load_replay_buffer(path, truncate_last_traj)
+        if not isinstance(self.replay_buffer, MultiHorizonReplayBuffer):
+            raise ValueError(f"DFP needs a MultiHorizonReplayBuffer, the file holds a {type(self.replay_buffer).__name__}.")
+        if truncate_last_traj:
+            self.replay_buffer.truncate_last_trajectory()
+
+    def _on_step(self) -> None:
+        """Update the exploration rate, after each step in the environment."""
+        self.exploration_rate = self.exploration_schedule(self._current_progress_remaining)
+        self.logger.record("rollout/exploration_rate", self.exploration_rate)
+
+    def _prediction_loss(self, replay_data: MultiHorizonReplayBufferSamples) -> th.Tensor:
+        """
+        Mean squared error of the predictions for the action taken, over the unmasked targets,
+        summed over ensemble members.
+        """
+        predictions = self.policy.member_predictions(replay_data.observations)
+        actions = replay_data.actions.long().flatten()
+        taken = predictions[th.arange(len(actions), device=self.device), :, actions]
+        targets = (replay_data.targets / self.policy.scales).unsqueeze(1)
+        mask = replay_data.target_mask[:, None, :, None]
+        squared_errors = th.where(mask, (taken - targets) ** 2, 0.0)
+        n_targets = mask.sum().clamp(min=1) * self.policy.n_measurements
+        return squared_errors.sum() / n_targets
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        # Switch to train mode (this affects batch norm / dropout)
+        self.policy.set_training_mode(True)
+        # Update learning rate according to schedule
+        self._update_learning_rate(self.policy.optimizer)
+
+        losses = []
+        for _ in range(gradient_steps):
+            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            loss = self._prediction_loss(replay_data)
+            losses.append(loss.item())
+
+            self.policy.optimizer.zero_grad()
+            loss.backward()
+            self.policy.optimizer.step()
+
+        self._n_updates += gradient_steps
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/loss", np.mean(losses))
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """
+        Get the action from an observation: the goal-weighted argmax of the predictions, with the
+        goal read from the observation. Unless ``deterministic``, each env takes a random action
+        with probability ``exploration_rate`` (epsilon-greedy, as during ``learn``).
+
+        :param observation: the input observation (a dict with ``measurements`` and ``goal``)
+        :param state: unused (no recurrent policy)
+        :param episode_start: unused (no recurrent policy)
+        :param deterministic: Whether or not to return deterministic actions.
+        :return: the model's action and the next hidden state (None)
+        """
+        if deterministic or self.exploration_rate == 0.0:
+            return self.policy.predict(observation, state, episode_start, deterministic)
+        assert isinstance(observation, dict), "DFP observations are dicts"
+        vectorized = self.policy.is_vectorized_observation(observation)
+        n_batch = len(observation[MEASUREMENTS_KEY]) if vectorized else 1
+        explore = np.random.rand(n_batch) < self.exploration_rate
+        random_actions = np.random.randint(int(self.action_space.n), size=n_batch)  # type: ignore[attr-defined]
+        if explore.all():
+            # No need for a forward pass
+            actions = random_actions
+        else:
+            actions, state = self.policy.predict(observation, state, episode_start, deterministic)
+            actions = np.where(explore, random_actions, np.reshape(actions, n_batch))
+        return (actions if vectorized else actions[0]), state
+
+    def predict_future(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """
+        Predicted changes of every measurement, in measurement units, for every action.
+
+        :param observation: a dict observation, of one env or of a VecEnv
+        :return: shape (n_envs, n_actions, len(future_steps), n_measurements), without the
+            first dimension for the observation of a single env
+        """
+        obs_tensor, vectorized = self.policy.obs_to_tensor(observation)
+        with th.no_grad():
+            predictions = (self.policy(obs_tensor) * self.policy.scales).cpu().numpy()
+        return predictions if vectorized else predictions[0]
+
+    def learn(
+        self: SelfDFP,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "DFP",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfDFP:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "policy.optimizer"], []
+
+
+def _set_owned_kwargs(kwargs: dict[str, Any], kwargs_name: str, **owned: Any) -> None:
+    """Set the entries that DFP's own parameters decide, refusing a conflicting value given in ``kwargs``."""
+    for key, value in owned.items():
+        if key in kwargs and kwargs[key] != value:
+            raise ValueError(f"Pass {key} to DFP itself, not in {kwargs_name} (got {kwargs[key]!r} there).")
+        kwargs[key] = value

@@ -1,0 +1,255 @@
+from collections.abc import Sequence
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.preprocessing import preprocess_obs
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, FlattenExtractor, create_mlp
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+
+from sb3_dfp.common.buffers import GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY, check_measurement_space
+from sb3_dfp.common.torch_layers import DFPCnn, DFPLeakyReLU, PredictionStreams
+
+DEFAULT_TEMPORAL_COEFFICIENTS = (0.0, 0.0, 0.0, 0.5, 0.5, 1.0)
+
+
+def goal_objective(predictions: th.Tensor, goal: th.Tensor, temporal_coefficients: th.Tensor) -> th.Tensor:
+    """
+    DFP's objective ``u(a) = sum_k sum_j temporal[k] * goal[j] * prediction[a, k, j]``.
+
+    :param predictions: shape (batch, n_actions, n_future_steps, n_measurements)
+    :param goal: shape (batch, n_measurements)
+    :param temporal_coefficients: shape (n_future_steps,)
+    :return: the objective of every action, shape (batch, n_actions)
+    """
+    return th.einsum("batm,t,bm->ba", predictions, temporal_coefficients, goal)
+
+
+class DFPPolicy(BasePolicy):
+    """
+    Policy class for DFP: predicts the future changes of the measurements for every action
+    and acts by the goal-weighted argmax of these predictions.
+
+    The network (Dosovitskiy & Koltun, 2017) has three input modules, perception S (on every
+    observation entry but ``measurements`` and ``goal``; absent when there is none), measurement M
+    and goal G, whose outputs form the joint vector; an expectation stream and a mean-subtracted
+    action stream predict from it. Defaults are the thesis' layer sizes.
+
+    :param observation_space: Observation space, a Dict with ``measurements``, ``goal`` and optional inputs
+    :param action_space: Action space (Discrete)
+    :param lr_schedule: Learning rate schedule (could be constant)
+    :param n_future_steps: number of prediction offsets
+    :param temporal_coefficients: weight of each offset in the objective
+    :param measurement_scales: the measurements (as inputs) and their changes (as targets) are
+        divided by these per-measurement scales; the goal weights act on the scaled predictions
+    :param perception_arch: layer sizes of the perception MLP, after the features extractor
+    :param measurement_arch: layer sizes of the measurement module
+    :param goal_arch: layer sizes of the goal module (its input is ``temporal_coefficients (x) goal``)
+    :param stream_arch: hidden layer sizes of the expectation and action streams
+    :param activation_fn: Activation function (leaky ReLU of slope 0.2 by default)
+    :param features_extractor_class: Features extractor for the perception inputs
+    :param features_extractor_kwargs: Keyword arguments to pass to the features extractor
+    :param normalize_images: Whether to divide images by 255
+    :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
+    :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the
+        optimizer (default for Adam: the DFP paper's ``betas=(0.95, 0.999), eps=1e-4``)
+    """
+
+    observation_space: spaces.Dict
+    action_space: spaces.Discrete
+    # Number of replicated prediction streams (see EnsembleDFPPolicy)
+    n_members = 1
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        n_future_steps: int = len(DEFAULT_TEMPORAL_COEFFICIENTS),
+        temporal_coefficients: Sequence[float] = DEFAULT_TEMPORAL_COEFFICIENTS,
+        measurement_scales: Sequence[float] | None = None,
+        perception_arch: list[int] | None = None,
+        measurement_arch: list[int] | None = None,
+        goal_arch: list[int] | None = None,
+        stream_arch: list[int] | None = None,
+        activation_fn: type[nn.Module] = DFPLeakyReLU,
+        features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ):
+        if optimizer_kwargs is None and optimizer_class is th.optim.Adam:
+            optimizer_kwargs = dict(betas=(0.95, 0.999), eps=1e-4)
+        super().__init__(
+            observation_space,
+            action_space,
+            features_extractor_class,
+            features_extractor_kwargs,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            normalize_images=normalize_images,
+        )
+        self.n_measurements = check_measurement_space(observation_space)
+        if len(temporal_coefficients) != n_future_steps:
+            raise ValueError(
+                f"temporal_coefficients has {len(temporal_coefficients)} entries but there are {n_future_steps} "
+                "future steps: give one coefficient per future step."
+            )
+        if measurement_scales is None:
+            measurement_scales = [1.0] * self.n_measurements
+        if len(measurement_scales) != self.n_measurements or min(measurement_scales) <= 0:
+            raise ValueError(
+                f"measurement_scales must hold {self.n_measurements} positive values (one per measurement), "
+                f"got {list(measurement_scales)}."
+            )
+        self.n_future_steps = n_future_steps
+        self.temporal_coefficients = [float(c) for c in temporal_coefficients]
+        self.measurement_scales = [float(s) for s in measurement_scales]
+        self.perception_keys = [key for key in observation_space.spaces if key not in (MEASUREMENTS_KEY, GOAL_KEY)]
+        if perception_arch is None:
+            perception_arch = [] if features_extractor_class is DFPCnn else [128, 128]
+        self.perception_arch = perception_arch
+        self.measurement_arch = [128, 128] if measurement_arch is None else measurement_arch
+        self.goal_arch = [128, 128] if goal_arch is None else goal_arch
+        self.stream_arch = [512] if stream_arch is None else stream_arch
+        self.activation_fn = activation_fn
+        self._build(lr_schedule)
+
+    def _perception_space(self) -> spaces.Space:
+        if issubclass(self.features_extractor_class, CombinedExtractor):
+            return spaces.Dict({key: self.observation_space[key] for key in self.perception_keys})
+        if self.perception_keys != [OBSERVATION_KEY]:
+            raise ValueError(
+                f"MlpPolicy and CnnPolicy read one input besides the measurements and the goal, '{OBSERVATION_KEY}', "
+                f"got {self.perception_keys}: use MultiInputPolicy."
+            )
+        return self.observation_space[OBSERVATION_KEY]
+
+    def _mlp(self, input_dim: int, net_arch: list[int]) -> nn.Sequential:
+        return nn.Sequential(*create_mlp(input_dim, -1, net_arch, self.activation_fn))
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        joint_dim = 0
+        if self.perception_keys:
+            self.perception_space = self._perception_space()
+            self.features_extractor = self.features_extractor_class(self.perception_space, **self.features_extractor_kwargs)
+            self.perception_net = self._mlp(self.features_extractor.features_dim, self.perception_arch)
+            joint_dim += self.perception_arch[-1] if self.perception_arch else self.features_extractor.features_dim
+        self.measurement_net = self._mlp(self.n_measurements, self.measurement_arch)
+        self.goal_net = self._mlp(self.n_future_steps * self.n_measurements, self.goal_arch)
+        joint_dim += self.measurement_arch[-1] + self.goal_arch[-1]
+        self.streams = PredictionStreams(
+            joint_dim,
+            self.stream_arch,
+            n_actions=int(self.action_space.n),
+            n_outputs=self.n_future_steps * self.n_measurements,
+            n_members=self.n_members,
+            activation_fn=self.activation_fn,
+        )
+        # Constructor arguments, not weights: kept out of the state dict
+        self.register_buffer("temporal", th.tensor(self.temporal_coefficients), persistent=False)
+        self.register_buffer("scales", th.tensor(self.measurement_scales), persistent=False)
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
+
+    def member_predictions(self, obs: PyTorchObs) -> th.Tensor:
+        """
+        Predicted changes of the (scaled) measurements by every ensemble member.
+
+        :param obs: Observation
+        :return: shape (batch, n_members, n_actions, n_future_steps, n_measurements)
+        """
+        assert isinstance(obs, dict)
+        obs = preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images)
+        assert isinstance(obs, dict)
+        inputs = []
+        if self.perception_keys:
+            if isinstance(self.perception_space, spaces.Dict):
+                perception_obs: PyTorchObs = {key: obs[key] for key in self.perception_keys}
+            else:
+                perception_obs = obs[OBSERVATION_KEY]
+            inputs.append(self.perception_net(self.features_extractor(perception_obs)))
+        inputs.append(self.measurement_net(obs[MEASUREMENTS_KEY] / self.scales))
+        inputs.append(self.goal_net((self.temporal[:, None] * obs[GOAL_KEY][:, None, :]).flatten(1)))
+        predictions = self.streams(th.cat(inputs, dim=1))
+        return predictions.view(*predictions.shape[:3], self.n_future_steps, self.n_measurements)
+
+    def forward(self, obs: PyTorchObs) -> th.Tensor:
+        """
+        Predicted changes of the (scaled) measurements, the mean over ensemble members.
+
+        :param obs: Observation
+        :return: shape (batch, n_actions, n_future_steps, n_measurements)
+        """
+        return self.member_predictions(obs).mean(dim=1)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
+        assert isinstance(observation, dict)
+        return goal_objective(self(observation), observation[GOAL_KEY].float(), self.temporal).argmax(dim=1)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            dict(
+                n_future_steps=self.n_future_steps,
+                temporal_coefficients=self.temporal_coefficients,
+                measurement_scales=self.measurement_scales,
+                perception_arch=self.perception_arch,
+                measurement_arch=self.measurement_arch,
+                goal_arch=self.goal_arch,
+                stream_arch=self.stream_arch,
+                activation_fn=self.activation_fn,
+                features_extractor_class=self.features_extractor_class,
+                features_extractor_kwargs=self.features_extractor_kwargs,
+                lr_schedule=self._dummy_schedule,  # not needed to load the policy alone
+                optimizer_class=self.optimizer_class,
+                optimizer_kwargs=self.optimizer_kwargs,
+            )
+        )
+        return data
+
+
+MlpPolicy = DFPPolicy
+
+
+class CnnPolicy(DFPPolicy):
+    """
+    DFP policy with the DFP paper's CNN as perception module, for an image ``observation``.
+    See :class:`DFPPolicy` for the parameters.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        *args: Any,
+        features_extractor_class: type[BaseFeaturesExtractor] = DFPCnn,
+        **kwargs: Any,
+    ):
+        super().__init__(
+            observation_space, action_space, lr_schedule, *args, features_extractor_class=features_extractor_class, **kwargs
+        )
+
+
+class MultiInputPolicy(DFPPolicy):
+    """
+    DFP policy whose perception module reads any number of inputs besides the measurements
+    and the goal (SB3's ``CombinedExtractor``: a CNN per image, vectors flattened).
+    See :class:`DFPPolicy` for the parameters.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        *args: Any,
+        features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
+        **kwargs: Any,
+    ):
+        super().__init__(
+            observation_space, action_space, lr_schedule, *args, features_extractor_class=features_extractor_class, **kwargs
+        )

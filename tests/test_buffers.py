@@ -1,0 +1,216 @@
+"""MultiHorizonReplayBuffer against a naive reference that replays the episodes step by step."""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+from gymnasium import spaces
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sb3_dfp import MultiHorizonReplayBuffer
+
+N_MEASUREMENTS = 2
+
+
+def make_space() -> spaces.Dict:
+    vector = spaces.Box(-np.inf, np.inf, shape=(N_MEASUREMENTS,), dtype=np.float32)
+    # "observation" carries a transition id, so that a sampled row can be looked up in the reference
+    return spaces.Dict(
+        {"measurements": vector, "goal": vector, "observation": spaces.Box(0, np.inf, shape=(1,), dtype=np.float32)}
+    )
+
+
+@dataclass
+class Episode:
+    measurements: list = field(default_factory=list)  # m_0 .. m_L (m_L: the final observation)
+    end: str | None = None  # None (still running), "terminated" or "truncated"
+
+
+@dataclass
+class Reference:
+    """Every transition ever added: id -> (episode, step in episode)."""
+
+    transitions: dict = field(default_factory=dict)
+
+    def targets(self, transition_id: int, future_steps, mask_after_termination: bool):
+        episode, step = self.transitions[transition_id]
+        n_known = len(episode.measurements) - 1  # last index whose measurement is known
+        targets, mask = [], []
+        for k in future_steps:
+            if step + k <= n_known:
+                targets.append(episode.measurements[step + k] - episode.measurements[step])
+                mask.append(True)
+            elif episode.end == "terminated" and not mask_after_termination:
+                targets.append(episode.measurements[-1] - episode.measurements[step])
+                mask.append(True)
+            else:
+                targets.append(np.zeros(N_MEASUREMENTS))
+                mask.append(False)
+        return np.array(targets), np.array(mask)
+
+    def remaining_steps(self, transition_id: int) -> int:
+        episode, step = self.transitions[transition_id]
+        return len(episode.measurements) - 1 - step
+
+
+class Feeder:
+    """Adds random transitions to a buffer and records them in the reference."""
+
+    def __init__(self, buffer, rng, p_terminate=0.0, p_truncate=0.0, timeout_aware=True):
+        self.buffer, self.rng = buffer, rng
+        self.p_terminate, self.p_truncate, self.timeout_aware = p_terminate, p_truncate, timeout_aware
+        self.n_envs = buffer.n_envs
+        self.reference = Reference()
+        self.ids_per_env: list[list[int]] = [[] for _ in range(self.n_envs)]
+        self.episodes = [self._new_episode() for _ in range(self.n_envs)]
+        self.next_id = 0
+
+    def _new_episode(self) -> Episode:
+        return Episode(measurements=[self.rng.normal(size=N_MEASUREMENTS)])
+
+    def end_episodes(self, end: str) -> None:
+        """The envs are reset while their episodes are open."""
+        for i, episode in enumerate(self.episodes):
+            if len(episode.measurements) > 1:
+                episode.end = end
+                self.episodes[i] = self._new_episode()
+
+    def add_steps(self, n_steps: int) -> None:
+        n_envs, rng = self.n_envs, self.rng
+        for _ in range(n_steps):
+            measurements = np.array([episode.measurements[-1] for episode in self.episodes])
+            ids = np.arange(self.next_id, self.next_id + n_envs, dtype=np.float32)[:, None]
+            next_measurements = rng.normal(size=(n_envs, N_MEASUREMENTS))
+            terminated = rng.random(n_envs) < self.p_terminate
+            truncated = ~terminated & (rng.random(n_envs) < self.p_truncate)
+            dones = terminated | truncated
+            goal = np.ones((n_envs, N_MEASUREMENTS))
+            self.buffer.add(
+                {"measurements": measurements, "goal": goal, "observation": ids},
+                {"measurements": next_measurements, "goal": goal, "observation": ids},
+                rng.integers(0, 3, size=(n_envs, 1)),
+                np.zeros(n_envs),
+                dones.astype(np.float32),
+                [{"TimeLimit.truncated": bool(truncated[i])} for i in range(n_envs)],
+            )
+            for i, episode in enumerate(self.episodes):
+                self.reference.transitions[self.next_id + i] = (episode, len(episode.measurements) - 1)
+                self.ids_per_env[i].append(self.next_id + i)
+                episode.measurements.append(next_measurements[i])
+                if dones[i]:
+                    episode.end = "terminated" if terminated[i] or not self.timeout_aware else "truncated"
+                    self.episodes[i] = self._new_episode()
+            self.next_id += n_envs
+
+    def stored_ids(self) -> list[int]:
+        return [i for ids in self.ids_per_env for i in ids[-self.buffer.buffer_size :]]
+
+    def check_samples(self, mask_after_termination=False, min_horizon=1) -> None:
+        samples = self.buffer.sample(256)
+        stored = set(self.stored_ids())
+        for row in range(256):
+            transition_id = int(samples.observations["observation"][row, 0])
+            assert transition_id in stored, "an overwritten row was sampled"
+            assert self.reference.remaining_steps(transition_id) >= min_horizon
+            targets, mask = self.reference.targets(transition_id, self.buffer.future_steps, mask_after_termination)
+            np.testing.assert_array_equal(samples.target_mask[row].numpy(), mask)
+            np.testing.assert_allclose(samples.targets[row].numpy(), targets, rtol=1e-5, atol=1e-5)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    n_envs=st.integers(1, 4),
+    capacity=st.integers(4, 48),
+    n_steps=st.integers(1, 120),
+    p_terminate=st.sampled_from([0.0, 0.05, 0.3]),
+    p_truncate=st.sampled_from([0.0, 0.05, 0.3]),
+    future_steps=st.sampled_from([(1,), (1, 2, 4, 8, 16, 32), (2, 3, 7)]),
+    min_horizon=st.integers(1, 3),
+    mask_after_termination=st.booleans(),
+    seed=st.integers(0, 2**16),
+)
+def test_targets_match_reference(
+    n_envs, capacity, n_steps, p_terminate, p_truncate, future_steps, min_horizon, mask_after_termination, seed
+):
+    rng = np.random.default_rng(seed)
+    np.random.seed(seed)
+    buffer = MultiHorizonReplayBuffer(
+        capacity * n_envs,
+        make_space(),
+        spaces.Discrete(3),
+        device="cpu",
+        n_envs=n_envs,
+        future_steps=future_steps,
+        min_horizon=min_horizon,
+        mask_after_termination=mask_after_termination,
+    )
+    feeder = Feeder(buffer, rng, p_terminate, p_truncate)
+    feeder.add_steps(n_steps)
+    if not any(feeder.reference.remaining_steps(i) >= min_horizon for i in feeder.stored_ids()):
+        with pytest.raises(ValueError, match="min_horizon"):
+            buffer.sample(8)
+        return
+    feeder.check_samples(mask_after_termination, min_horizon)
+
+
+def test_timeouts_as_terminations_when_not_handled():
+    rng = np.random.default_rng(0)
+    buffer = MultiHorizonReplayBuffer(
+        64, make_space(), spaces.Discrete(3), device="cpu", n_envs=2, handle_timeout_termination=False
+    )
+    feeder = Feeder(buffer, rng, p_truncate=0.2, timeout_aware=False)
+    feeder.add_steps(32)
+    feeder.check_samples()
+
+
+def test_terminal_reward_shows_in_every_later_offset():
+    """The thesis' case: a reward just before the end of an episode is kept at every longer offset."""
+    buffer = MultiHorizonReplayBuffer(32, make_space(), spaces.Discrete(2), device="cpu", future_steps=(1, 4, 16))
+    goal = np.ones((1, N_MEASUREMENTS))
+    for step in range(3):
+        done = step == 2
+        buffer.add(
+            {"measurements": np.full((1, 2), float(step)), "goal": goal, "observation": np.zeros((1, 1))},
+            {"measurements": np.full((1, 2), 10.0 if done else step + 1.0), "goal": goal, "observation": np.zeros((1, 1))},
+            np.zeros((1, 1)),
+            np.zeros(1),
+            np.array([done], dtype=np.float32),
+            [{}],
+        )
+    samples = buffer._get_samples(np.array([0]), np.array([0]), *buffer._find_episode_end(np.array([0]), np.array([0])))
+    np.testing.assert_array_equal(samples.targets[0, :, 0].numpy(), [1.0, 10.0, 10.0])
+    assert samples.target_mask.all()
+
+
+def test_truncate_last_trajectory_stops_targets():
+    buffer = MultiHorizonReplayBuffer(64, make_space(), spaces.Discrete(3), device="cpu", n_envs=2)
+    feeder = Feeder(buffer, np.random.default_rng(1))
+    feeder.add_steps(10)
+    # The envs are reset while their episodes are open: the next rows start new episodes
+    buffer.truncate_last_trajectory()
+    feeder.end_episodes("truncated")
+    feeder.add_steps(10)
+    feeder.check_samples()
+
+
+def test_non_finite_measurement_is_refused():
+    buffer = MultiHorizonReplayBuffer(8, make_space(), spaces.Discrete(2), device="cpu")
+    obs = {"measurements": np.array([[0.0, np.nan]]), "goal": np.ones((1, 2)), "observation": np.zeros((1, 1))}
+    with pytest.raises(ValueError, match="non-finite measurement"):
+        buffer.add(obs, obs, np.zeros((1, 1)), np.zeros(1), np.zeros(1), [{}])
+
+
+@pytest.mark.parametrize("future_steps", [(), (0, 1), (2, 1), (1, 1), (1.5,)])
+def test_bad_future_steps(future_steps):
+    with pytest.raises(ValueError, match="future_steps"):
+        MultiHorizonReplayBuffer(8, make_space(), spaces.Discrete(2), future_steps=future_steps)
+
+
+def test_memory_does_not_grow_with_the_horizons():
+    short = MultiHorizonReplayBuffer(1000, make_space(), spaces.Discrete(2), future_steps=(1,))
+    long = MultiHorizonReplayBuffer(1000, make_space(), spaces.Discrete(2), future_steps=tuple(range(1, 65)))
+    nbytes = lambda buffer: sum(a.nbytes for a in [*buffer.observations.values(), *buffer.next_observations.values()])  # noqa: E731
+    assert nbytes(short) == nbytes(long)
+    # Only the measurements of the next observations are kept
+    assert set(long.next_observations) == {"measurements"}
