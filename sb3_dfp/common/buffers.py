@@ -1,5 +1,6 @@
 """Replay buffer that computes DFP's multi-horizon measurement targets at sample time."""
 
+import itertools
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
@@ -35,10 +36,8 @@ def check_future_steps(future_steps: Sequence[int]) -> tuple[int, ...]:
     """
     steps = tuple(future_steps)
     if len(steps) == 0 or any(isinstance(k, bool) or int(k) != k or k < 1 for k in steps):
-        raise ValueError(
-            f"future_steps must be positive integers, got {steps}: use offsets such as (1, 2, 4, 8, 16, 32)."
-        )
-    if any(later <= earlier for earlier, later in zip(steps, steps[1:], strict=False)):
+        raise ValueError(f"future_steps must be positive integers, got {steps}: use offsets such as (1, 2, 4, 8, 16, 32).")
+    if any(later <= earlier for earlier, later in itertools.pairwise(steps)):
         raise ValueError(f"future_steps must be strictly increasing, got {steps}: sort them and remove duplicates.")
     return tuple(int(k) for k in steps)
 

@@ -1,5 +1,6 @@
 """Network layers shared by DFP and Ensemble-DFP."""
 
+import itertools
 import math
 
 import torch as th
@@ -104,7 +105,7 @@ class PredictionStreams(nn.Module):
         self.n_outputs = n_outputs
         sizes = [joint_dim, *stream_arch]
         hidden: list[nn.Module] = []
-        for in_features, out_features in zip(sizes[:-1], sizes[1:], strict=True):
+        for in_features, out_features in itertools.pairwise(sizes):
             hidden += [EnsembleLinear(2 * n_members, in_features, out_features), activation_fn()]
         self.hidden = nn.Sequential(*hidden)
         self.expectation = EnsembleLinear(n_members, sizes[-1], n_outputs)
@@ -115,9 +116,23 @@ class PredictionStreams(nn.Module):
         :param joint: the joint vector, shape (batch, joint_dim)
         :return: predictions of shape (batch, n_members, n_actions, n_outputs)
         """
-        batch_size = joint.shape[0]
         features = self.hidden(joint.expand(2 * self.n_members, *joint.shape))
         expectation = self.expectation(features[: self.n_members])
-        action = self.action(features[self.n_members :]).view(self.n_members, batch_size, self.n_actions, self.n_outputs)
+        action = self._action_stream(features[self.n_members :])
         prediction = expectation.unsqueeze(2) + action - action.mean(dim=2, keepdim=True)
         return prediction.transpose(0, 1)
+
+    def _action_stream(self, features: th.Tensor) -> th.Tensor:
+        return self.action(features).view(self.n_members, features.shape[1], self.n_actions, self.n_outputs)
+
+    def action_stream(self, joint: th.Tensor) -> th.Tensor:
+        """
+        The action stream alone, before its mean over actions is subtracted. It ranks the actions
+        as the full predictions do, for any goal (the expectation stream and the mean over actions
+        add the same to every action's objective), at a fraction of the cost when acting.
+
+        :param joint: the joint vector, shape (batch, joint_dim)
+        :return: shape (batch, n_members, n_actions, n_outputs)
+        """
+        features = self.hidden(joint.expand(2 * self.n_members, *joint.shape))
+        return self._action_stream(features[self.n_members :]).transpose(0, 1)

@@ -128,7 +128,9 @@ class MeasurementWrapper(gym.Wrapper):
             dict_observation[OBSERVATION_KEY] = observation
         return dict_observation
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, Any], dict[str, Any]]:
         observation, info = self.env.reset(seed=seed, options=options)
         if isinstance(self.measure, Measure):
             self.measure.reset()

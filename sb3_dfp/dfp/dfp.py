@@ -179,6 +179,9 @@ class DFP(OffPolicyAlgorithm):
         self.exploration_fraction = exploration_fraction
         # "epsilon" for the epsilon-greedy exploration
         self.exploration_rate = 0.0
+        # Copies: SB3 keeps the caller's dicts, which must not change
+        self.replay_buffer_kwargs = dict(self.replay_buffer_kwargs)
+        self.policy_kwargs = dict(self.policy_kwargs)
         _set_owned_kwargs(
             self.replay_buffer_kwargs, "replay_buffer_kwargs", future_steps=self.future_steps, min_horizon=self.min_horizon
         )
@@ -206,7 +209,7 @@ class DFP(OffPolicyAlgorithm):
                 "sb3_dfp.MeasurementWrapper to choose the measurements.",
                 stacklevel=2,
             )
-            env = MeasurementWrapper(env)  # type: ignore[arg-type]
+            env = MeasurementWrapper(env)
         return BaseAlgorithm._wrap_env(env, verbose, monitor_wrapper)
 
     def _setup_lr_schedule(self) -> None:

@@ -24,7 +24,9 @@ def goal_objective(predictions: th.Tensor, goal: th.Tensor, temporal_coefficient
     :param temporal_coefficients: shape (n_future_steps,)
     :return: the objective of every action, shape (batch, n_actions)
     """
-    return th.einsum("batm,t,bm->ba", predictions, temporal_coefficients, goal)
+    weights = temporal_coefficients[:, None] * goal[:, None, :]
+    # (einsum costs several times more than this at the batch of one used while acting)
+    return (predictions * weights[:, None]).sum(dim=(2, 3))
 
 
 class DFPPolicy(BasePolicy):
@@ -54,13 +56,16 @@ class DFPPolicy(BasePolicy):
     :param normalize_images: Whether to divide images by 255
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the
-        optimizer (default for Adam: the DFP paper's ``betas=(0.95, 0.999), eps=1e-4``)
+        optimizer (default for Adam: the DFP paper's ``betas=(0.95, 0.999), eps=1e-4``, fused)
     """
 
     observation_space: spaces.Dict
     action_space: spaces.Discrete
     # Number of replicated prediction streams (see EnsembleDFPPolicy)
     n_members = 1
+    # Buffers holding the constructor's temporal coefficients and measurement scales
+    temporal: th.Tensor
+    scales: th.Tensor
 
     def __init__(
         self,
@@ -82,7 +87,8 @@ class DFPPolicy(BasePolicy):
         optimizer_kwargs: dict[str, Any] | None = None,
     ):
         if optimizer_kwargs is None and optimizer_class is th.optim.Adam:
-            optimizer_kwargs = dict(betas=(0.95, 0.999), eps=1e-4)
+            # The DFP paper's Adam; the fused kernel is about 3x faster on CPU
+            optimizer_kwargs = dict(betas=(0.95, 0.999), eps=1e-4, fused=True)
         super().__init__(
             observation_space,
             action_space,
@@ -154,13 +160,8 @@ class DFPPolicy(BasePolicy):
         self.register_buffer("scales", th.tensor(self.measurement_scales), persistent=False)
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
 
-    def member_predictions(self, obs: PyTorchObs) -> th.Tensor:
-        """
-        Predicted changes of the (scaled) measurements by every ensemble member.
-
-        :param obs: Observation
-        :return: shape (batch, n_members, n_actions, n_future_steps, n_measurements)
-        """
+    def _joint(self, obs: PyTorchObs) -> th.Tensor:
+        """The input modules' outputs, concatenated."""
         assert isinstance(obs, dict)
         obs = preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images)
         assert isinstance(obs, dict)
@@ -173,8 +174,19 @@ class DFPPolicy(BasePolicy):
             inputs.append(self.perception_net(self.features_extractor(perception_obs)))
         inputs.append(self.measurement_net(obs[MEASUREMENTS_KEY] / self.scales))
         inputs.append(self.goal_net((self.temporal[:, None] * obs[GOAL_KEY][:, None, :]).flatten(1)))
-        predictions = self.streams(th.cat(inputs, dim=1))
-        return predictions.view(*predictions.shape[:3], self.n_future_steps, self.n_measurements)
+        return th.cat(inputs, dim=1)
+
+    def _split_outputs(self, outputs: th.Tensor) -> th.Tensor:
+        return outputs.view(*outputs.shape[:3], self.n_future_steps, self.n_measurements)
+
+    def member_predictions(self, obs: PyTorchObs) -> th.Tensor:
+        """
+        Predicted changes of the (scaled) measurements by every ensemble member.
+
+        :param obs: Observation
+        :return: shape (batch, n_members, n_actions, n_future_steps, n_measurements)
+        """
+        return self._split_outputs(self.streams(self._joint(obs)))
 
     def forward(self, obs: PyTorchObs) -> th.Tensor:
         """
@@ -185,9 +197,16 @@ class DFPPolicy(BasePolicy):
         """
         return self.member_predictions(obs).mean(dim=1)
 
+    def set_training_mode(self, mode: bool) -> None:
+        # Called before every action and every update: skip walking the modules when nothing changes
+        if mode != self.training:
+            super().set_training_mode(mode)
+
     def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         assert isinstance(observation, dict)
-        return goal_objective(self(observation), observation[GOAL_KEY].float(), self.temporal).argmax(dim=1)
+        # The goal-weighted argmax of the (member mean) predictions, from the action stream alone
+        action_stream = self._split_outputs(self.streams.action_stream(self._joint(observation))).mean(dim=1)
+        return goal_objective(action_stream, observation[GOAL_KEY].float(), self.temporal).argmax(dim=1)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
@@ -225,12 +244,11 @@ class CnnPolicy(DFPPolicy):
         observation_space: spaces.Dict,
         action_space: spaces.Discrete,
         lr_schedule: Schedule,
-        *args: Any,
         features_extractor_class: type[BaseFeaturesExtractor] = DFPCnn,
         **kwargs: Any,
     ):
         super().__init__(
-            observation_space, action_space, lr_schedule, *args, features_extractor_class=features_extractor_class, **kwargs
+            observation_space, action_space, lr_schedule, features_extractor_class=features_extractor_class, **kwargs
         )
 
 
@@ -246,10 +264,9 @@ class MultiInputPolicy(DFPPolicy):
         observation_space: spaces.Dict,
         action_space: spaces.Discrete,
         lr_schedule: Schedule,
-        *args: Any,
         features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
         **kwargs: Any,
     ):
         super().__init__(
-            observation_space, action_space, lr_schedule, *args, features_extractor_class=features_extractor_class, **kwargs
+            observation_space, action_space, lr_schedule, features_extractor_class=features_extractor_class, **kwargs
         )

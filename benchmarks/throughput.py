@@ -1,0 +1,91 @@
+"""
+Training throughput (env steps per second) of DFP against SB3's DQN on MountainCar-v0, at matched
+settings: batch 128, train_freq 16, gradient_steps 8, learning_starts 1000, one torch thread.
+
+The algorithms run alternately, ``--repeats`` rounds each, in this one process, so that they share
+the machine's load; the ratio of the medians is the figure to report.
+
+    python benchmarks/throughput.py --steps 20000 --repeats 3
+"""
+
+import argparse
+import time
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3 import DQN
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from sb3_dfp import DFP
+from sb3_dfp.envs import MountainCarMeasurements
+
+MATCHED = dict(batch_size=128, train_freq=16, gradient_steps=8, learning_starts=1000, buffer_size=10_000)
+# DFP's layer sizes at DQN's capacity ([256, 256] hidden units): modules of 64, streams of 256
+DFP_SMALL_NET = dict(measurement_arch=[64, 64], goal_arch=[64, 64], stream_arch=[256])
+
+
+def make_dqn(seed: int) -> BaseAlgorithm:
+    # The RL Zoo's tuned DQN for MountainCar-v0, with the matched settings
+    return DQN(
+        "MlpPolicy",
+        gym.make("MountainCar-v0"),
+        learning_rate=4e-3,
+        gamma=0.98,
+        target_update_interval=600,
+        exploration_fraction=0.2,
+        exploration_final_eps=0.07,
+        policy_kwargs=dict(net_arch=[256, 256]),
+        seed=seed,
+        **MATCHED,
+    )
+
+
+def make_dfp(seed: int, policy_kwargs: dict | None = None) -> BaseAlgorithm:
+    return DFP(
+        "MlpPolicy",
+        MountainCarMeasurements(gym.make("MountainCar-v0")),
+        # The same exploration schedule as the DQN it is compared with
+        exploration_fraction=0.2,
+        exploration_final_eps=0.07,
+        policy_kwargs=policy_kwargs,
+        seed=seed,
+        **MATCHED,
+    )
+
+
+def steps_per_second(make_model: Callable[[int], BaseAlgorithm], steps: int, seed: int) -> float:
+    model = make_model(seed)
+    start = time.perf_counter()
+    model.learn(steps)
+    return steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=20_000, help="env steps per run")
+    parser.add_argument("--repeats", type=int, default=3, help="alternating rounds")
+    args = parser.parse_args()
+    th.set_num_threads(1)
+
+    contenders: dict[str, Callable[[int], BaseAlgorithm]] = {
+        "DQN (zoo, [256, 256])": make_dqn,
+        "DFP (thesis network)": make_dfp,
+        "DFP (DQN-sized network)": lambda seed: make_dfp(seed, DFP_SMALL_NET),
+    }
+    results: dict[str, list[float]] = {name: [] for name in contenders}
+    for round_index in range(args.repeats):
+        for name, make_model in contenders.items():
+            results[name].append(steps_per_second(make_model, args.steps, seed=round_index))
+            print(f"round {round_index + 1}: {name}: {results[name][-1]:.0f} steps/s", flush=True)
+
+    baseline = float(np.median(results["DQN (zoo, [256, 256])"]))
+    print(f"\n{'algorithm':<26} {'steps/s (median)':>17} {'x DQN':>7}")
+    for name, values in results.items():
+        median = float(np.median(values))
+        print(f"{name:<26} {median:>17.0f} {median / baseline:>7.2f}")
+
+
+if __name__ == "__main__":
+    main()

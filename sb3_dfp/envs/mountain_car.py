@@ -1,0 +1,76 @@
+"""MountainCar-v0 with DFP measurements."""
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from sb3_dfp.common.wrappers import Measure, MeasurementWrapper
+
+# MountainCar's gravity term: velocity += ... - GRAVITY * cos(3 * position)
+_GRAVITY = 0.0025
+
+
+class MountainCarMeasure(Measure):
+    """
+    Measurements of MountainCar's state, chosen by name:
+
+    - ``position`` and ``velocity``: the observation;
+    - ``return``: the cumulative reward of the episode (the thesis' third measurement);
+    - ``energy``: the mechanical energy ``0.0025 * sin(3 p) / 3 + v^2 / 2``, which grows while
+      the car swings up, so it changes within DFP's horizon even far from the flag.
+
+    :param names: which measurements, in order
+    """
+
+    available = ("position", "velocity", "return", "energy")
+
+    def __init__(self, names: Sequence[str] = ("position", "velocity", "return")) -> None:
+        unknown = [name for name in names if name not in self.available]
+        if unknown or not names:
+            raise ValueError(f"Unknown MountainCar measurements {unknown}: choose among {self.available}.")
+        self.names = tuple(names)
+        self.n_measurements = len(self.names)
+        self.episode_return = 0.0
+
+    def reset(self) -> None:
+        self.episode_return = 0.0
+
+    def __call__(self, observation: Any, reward: float, info: dict[str, Any]) -> np.ndarray:
+        self.episode_return += reward
+        position, velocity = float(observation[0]), float(observation[1])
+        values = {
+            "position": position,
+            "velocity": velocity,
+            "return": self.episode_return,
+            "energy": _GRAVITY * np.sin(3 * position) / 3 + velocity**2 / 2,
+        }
+        return np.array([values[name] for name in self.names])
+
+
+class MountainCarMeasurements(MeasurementWrapper):
+    """
+    MountainCar-v0 for DFP. As in the thesis, the measurements are [position, velocity, return]
+    and the observation is not kept (every observation entry is a measurement), so the network
+    has no perception module. Usable as an RL Zoo ``env_wrapper``.
+
+    :param env: a MountainCar env
+    :param measurements: which measurements (see :class:`MountainCarMeasure`)
+    :param goal: the fixed goal, one weight per measurement (default: only the return counts)
+    :param goal_space: draw a goal per episode instead ("pos" or "pos-neg")
+    :param keep_observation: also keep [position, velocity] as the ``observation`` input
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        measurements: Sequence[str] = ("position", "velocity", "return"),
+        goal: Sequence[float] | None = None,
+        goal_space: str | None = None,
+        keep_observation: bool = False,
+    ):
+        measure = MountainCarMeasure(measurements)
+        if goal is None:
+            goal = [1.0 if name == "return" else 0.0 for name in measure.names]
+        super().__init__(env, measure, goal=goal, goal_space=goal_space, keep_observation=keep_observation)

@@ -1,0 +1,294 @@
+import gymnasium as gym
+import numpy as np
+import pandas as pd
+import pytest
+import torch as th
+from corridor import TwoGoalCorridor, corridor_measurements
+from gymnasium import spaces
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+from sb3_dfp import DFP, MeasurementWrapper
+from sb3_dfp.common.utils import StepSchedule
+from sb3_dfp.dfp.policies import goal_objective
+from sb3_dfp.envs import MountainCarMeasurements
+
+SMALL_NET = dict(perception_arch=[16], measurement_arch=[16], goal_arch=[16], stream_arch=[32])
+
+
+def corridor_env(goal=(1.0, 0.0, 0.0), goal_space=None, max_steps=30) -> gym.Env:
+    return MeasurementWrapper(
+        TwoGoalCorridor(max_steps=max_steps), corridor_measurements, n_measurements=3, goal=goal, goal_space=goal_space
+    )
+
+
+def small_model(env=None, **kwargs) -> DFP:
+    kwargs.setdefault("policy_kwargs", SMALL_NET)
+    kwargs.setdefault("learning_starts", 50)
+    return DFP("MlpPolicy", env if env is not None else corridor_env(), batch_size=16, **kwargs)
+
+
+def test_network_shapes_and_defaults():
+    model = DFP("MlpPolicy", corridor_env())
+    policy = model.policy
+    obs, _ = corridor_env().reset(seed=0)
+    predictions = model.predict_future(obs)
+    assert predictions.shape == (3, 6, 3)
+    # The thesis' MiniGrid sizes: perception -> 128 -> 128, streams 384 -> 512 -> outputs
+    assert [layer.out_features for layer in policy.perception_net if isinstance(layer, th.nn.Linear)] == [128, 128]
+    assert policy.streams.hidden[0].weight.shape == (2, 384, 512)
+    assert policy.streams.action.weight.shape == (1, 512, 3 * 6 * 3)
+    assert isinstance(policy.optimizer, th.optim.Adam)
+    assert policy.optimizer.defaults["betas"] == (0.95, 0.999)
+
+
+def test_no_perception_module_without_observation():
+    env = MountainCarMeasurements(gym.make("MountainCar-v0"))
+    model = DFP("MlpPolicy", env)
+    assert not model.policy.perception_keys
+    # The thesis' MountainCar sizes: E 256 -> 512 -> 18, A 256 -> 512 -> 54
+    assert model.policy.streams.hidden[0].weight.shape == (2, 256, 512)
+    assert model.policy.streams.expectation.weight.shape[2] == 18
+    assert model.policy.streams.action.weight.shape[2] == 54
+
+
+def test_action_stream_is_mean_subtracted():
+    model = small_model()
+    streams = model.policy.streams
+    captured = {}
+    streams.expectation.register_forward_hook(lambda module, inputs, output: captured.update(expectation=output))
+    joint = th.randn(5, streams.hidden[0].weight.shape[1])
+    predictions = streams(joint)
+    # Averaged over actions, the prediction is the expectation stream alone
+    th.testing.assert_close(predictions.mean(dim=2), captured["expectation"].transpose(0, 1))
+    assert not th.allclose(predictions[:, :, 0], predictions[:, :, 1])
+
+
+def test_goal_objective_and_action_choice():
+    predictions = th.randn(4, 3, 6, 2)
+    goal = th.randn(4, 2)
+    temporal = th.tensor([0.0, 0.0, 0.0, 0.5, 0.5, 1.0])
+    expected = th.zeros(4, 3)
+    for b in range(4):
+        for a in range(3):
+            for k in range(6):
+                for j in range(2):
+                    expected[b, a] += temporal[k] * goal[b, j] * predictions[b, a, k, j]
+    th.testing.assert_close(goal_objective(predictions, goal, temporal), expected)
+
+    # The policy acts by the argmax of the objective for the goal of each observation
+    # (computed from the action stream alone, which must rank the actions as the full predictions do)
+    model = small_model()
+    obs = {
+        "measurements": np.random.randn(64, 3).astype(np.float32),
+        "goal": np.random.randn(64, 3).astype(np.float32),
+        "observation": np.random.randint(0, 7, size=64),
+    }
+    obs_tensor, _ = model.policy.obs_to_tensor(obs)
+    with th.no_grad():
+        objective = goal_objective(model.policy(obs_tensor), obs_tensor["goal"], model.policy.temporal)
+    actions, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(actions, objective.argmax(dim=1).numpy())
+    assert len(np.unique(actions)) > 1
+
+
+def test_epsilon_greedy_per_env():
+    model = small_model(env=make_vec_env(corridor_env, n_envs=4))
+    model.exploration_rate = 1.0
+    obs = model.env.reset()
+    actions = np.array([model.predict(obs)[0] for _ in range(50)])
+    assert actions.shape == (50, 4)
+    assert len(np.unique(actions)) == 3
+    model.exploration_rate = 0.0
+    greedy = np.array([model.predict(obs)[0] for _ in range(5)])
+    assert (greedy == greedy[0]).all()
+
+
+def test_predict_future_undoes_target_scaling():
+    model = small_model(measurement_scales=[2.0, 4.0, 10.0])
+    obs, _ = corridor_env().reset(seed=0)
+    scaled = model.policy(model.policy.obs_to_tensor(obs)[0]).detach().numpy()[0]
+    np.testing.assert_allclose(model.predict_future(obs), scaled * np.array([2.0, 4.0, 10.0]), rtol=1e-5)
+
+
+def test_step_learning_rate_is_logged_and_decays(tmp_path):
+    model = small_model(learning_rate=1e-3, train_freq=1)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(400, log_interval=1)
+    log = pd.read_csv(tmp_path / "progress.csv")
+    assert {"train/loss", "rollout/exploration_rate", "train/learning_rate"} <= set(log.columns)
+    assert log["train/learning_rate"].dropna().iloc[-1] == pytest.approx(2e-4)
+    assert log["rollout/exploration_rate"].dropna().is_monotonic_decreasing
+    schedule = StepSchedule(1.0, 0.2, 0.5)
+    assert (schedule(1.0), schedule(0.51), schedule(0.5), schedule(0.0)) == (1.0, 1.0, 0.2, 0.2)
+
+
+def test_save_load_round_trip(tmp_path):
+    model = small_model(measurement_scales=[1.0, 1.0, 5.0], future_steps=(1, 3, 9), temporal_coefficients=(0, 1, 1))
+    model.learn(300)
+    model.save(tmp_path / "dfp")
+    loaded = DFP.load(tmp_path / "dfp", env=corridor_env())
+    obs = {
+        "measurements": np.random.rand(8, 3).astype(np.float32),
+        "goal": np.random.randn(8, 3).astype(np.float32),
+        "observation": np.arange(8) % 7,
+    }
+    np.testing.assert_array_equal(loaded.predict_future(obs), model.predict_future(obs))
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+    assert list(loaded.future_steps) == [1, 3, 9]
+    assert loaded.policy.temporal_coefficients == [0.0, 1.0, 1.0]
+    # It learns on, with a replay buffer saved apart
+    model.save_replay_buffer(tmp_path / "buffer")
+    loaded.load_replay_buffer(tmp_path / "buffer")
+    assert loaded.replay_buffer.size() == model.replay_buffer.size()
+    loaded.set_env(corridor_env(goal=(0.0, 1.0, 0.0)))
+    loaded.learn(200, reset_num_timesteps=False)
+    assert loaded.num_timesteps >= 500
+
+
+def test_same_seed_same_run():
+    def run(seed):
+        model = small_model(seed=seed, train_freq=1)
+        model.learn(300)
+        return th.cat([p.flatten() for p in model.policy.parameters()])
+
+    th.testing.assert_close(run(3), run(3), rtol=0, atol=0)
+    assert not th.allclose(run(3), run(4))
+
+
+@pytest.mark.parametrize("vec_env_cls", [DummyVecEnv, SubprocVecEnv])
+def test_multi_env(vec_env_cls):
+    env = make_vec_env(corridor_env, n_envs=2, vec_env_cls=vec_env_cls)
+    model = small_model(env=env, train_freq=2)
+    model.learn(300)
+    assert model.replay_buffer.n_envs == 2
+    assert model.replay_buffer.size() == 150
+    env.close()
+
+
+def test_tensorboard_and_progress_bar(tmp_path):
+    model = small_model(tensorboard_log=str(tmp_path))
+    model.learn(200, progress_bar=True)
+    assert list(tmp_path.glob("DFP_1/events.out.tfevents.*"))
+
+
+def test_plain_env_uses_cumulative_reward():
+    with pytest.warns(UserWarning, match="cumulative reward"):
+        model = DFP("MlpPolicy", "CartPole-v1", learning_starts=50, policy_kwargs=SMALL_NET)
+    assert model.observation_space["measurements"].shape == (1,)
+    obs = model.env.reset()
+    np.testing.assert_array_equal(obs["goal"], [[1.0]])
+    model.learn(200)
+
+
+def test_set_goal_through_vec_env():
+    env = make_vec_env(corridor_env, n_envs=2)
+    env.reset()
+    env.env_method("set_goal", [0.0, 1.0, 0.0])
+    obs, *_ = env.step(np.array([1, 1]))
+    np.testing.assert_array_equal(obs["goal"], [[0.0, 1.0, 0.0]] * 2)
+    with pytest.raises(ValueError, match="one weight per measurement"):
+        env.env_method("set_goal", [1.0, 0.0], indices=0)
+
+
+def test_goal_drawn_per_episode():
+    env = corridor_env(goal_space="pos-neg", max_steps=3)
+    env.reset(seed=0)
+    goals = []
+    for _ in range(4):
+        obs, _ = env.reset()
+        goals.append(obs["goal"])
+        for _ in range(3):
+            step_obs, *_ = env.step(1)
+            np.testing.assert_array_equal(step_obs["goal"], obs["goal"])  # fixed within an episode
+    goals = np.array(goals)
+    assert len(np.unique(goals[:, 0])) == 4
+    assert goals.min() >= -1 and goals.max() <= 1 and goals.min() < 0
+    positive = corridor_env(goal_space="pos")
+    assert positive.reset(seed=1)[0]["goal"].min() >= 0
+
+
+class NaNMeasurement(gym.Wrapper):
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        obs["measurements"] = np.full_like(obs["measurements"], np.nan)
+        return obs, reward, terminated, truncated, info
+
+
+@pytest.mark.parametrize(
+    "make_model, message",
+    [
+        (lambda: DFP("MlpPolicy", "Pendulum-v1"), "Discrete action space"),
+        (
+            lambda: DFP("MultiInputPolicy", _dict_env_without_measurements()),
+            "'measurements' entry",
+        ),
+        (lambda: DFP("MlpPolicy", make_vec_env("CartPole-v1", n_envs=2)), "MeasurementWrapper"),
+        (lambda: DFP("MlpPolicy", _goal_mismatch_env()), "one goal weight per measurement"),
+        (lambda: DFP("MlpPolicy", corridor_env(), temporal_coefficients=(1.0, 1.0)), "one coefficient per future step"),
+        (lambda: DFP("MlpPolicy", corridor_env(), future_steps=(1, 4, 2)), "strictly increasing"),
+        (lambda: DFP("MlpPolicy", corridor_env(), future_steps=(0, 1)), "positive integers"),
+        (lambda: DFP("MlpPolicy", corridor_env(), measurement_scales=[1.0]), "measurement_scales"),
+        (lambda: DFP("MlpPolicy", corridor_env(), exploration_final_eps=1.5), "exploration_final_eps"),
+        (lambda: DFP("MlpPolicy", corridor_env(), policy_kwargs=dict(n_future_steps=3)), "Pass n_future_steps to DFP"),
+        (lambda: MeasurementWrapper(TwoGoalCorridor(), corridor_measurements, n_measurements=3, goal=[1, 0]), "one weight"),
+        (
+            lambda: MeasurementWrapper(TwoGoalCorridor(), corridor_measurements, n_measurements=3, goal_space="neg"),
+            "goal_space",
+        ),
+        (lambda: small_model(env=NaNMeasurement(corridor_env())).learn(10), "non-finite measurement"),
+    ],
+)
+def test_bad_input_is_a_clear_value_error(make_model, message):
+    with pytest.raises(ValueError, match=message):
+        make_model()
+
+
+def _dict_env_without_measurements() -> gym.Env:
+    env = gym.make("CartPole-v1")
+    return gym.wrappers.TransformObservation(env, lambda obs: {"state": obs}, spaces.Dict({"state": env.observation_space}))
+
+
+def _goal_mismatch_env() -> gym.Env:
+    env = corridor_env()
+    env.observation_space = spaces.Dict(
+        {**env.observation_space.spaces, "goal": spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float32)}
+    )
+    return env
+
+
+@pytest.mark.slow
+def test_learns_two_goals_and_follows_a_goal_switched_at_test_time():
+    env = make_vec_env(corridor_env, n_envs=2, seed=0, env_kwargs=dict(goal_space="pos-neg"))
+    model = DFP(
+        "MlpPolicy",
+        env,
+        learning_rate=1e-3,
+        learning_starts=500,
+        train_freq=1,
+        exploration_fraction=0.3,
+        future_steps=(1, 2, 4, 8),
+        temporal_coefficients=(0.0, 0.5, 0.5, 1.0),
+        seed=0,
+    )
+    model.learn(8000)
+
+    test_env = make_vec_env(corridor_env, n_envs=1, seed=1)
+    counts = {}
+    for goal in ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]):
+        test_env.env_method("set_goal", goal)
+        obs = test_env.reset()
+        done = False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, dones, infos = test_env.step(action)
+            done = dones[0]
+        counts[goal.index(1.0)] = infos[0]["terminal_observation"]["measurements"][:2]
+    # 30 steps, 3 steps to a goal and back to the middle: the best is 10 goals of one colour
+    green_goal, blue_goal = counts[0], counts[1]
+    assert green_goal[0] >= 8 and green_goal[1] == 0
+    assert blue_goal[1] >= 8 and blue_goal[0] == 0
+    # The step counter only decreases: linear outputs predict its negative change
+    obs = test_env.reset()
+    np.testing.assert_allclose(model.predict_future(obs)[0, :, :, 2], -np.array([[1, 2, 4, 8]] * 3), atol=0.5)
