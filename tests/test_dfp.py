@@ -270,6 +270,8 @@ def test_learns_two_goals_and_follows_a_goal_switched_at_test_time():
         exploration_fraction=0.3,
         future_steps=(1, 2, 4, 8),
         temporal_coefficients=(0.0, 0.5, 0.5, 1.0),
+        # The step counter reaches -30: scaled, it stays a well-sized network input
+        measurement_scales=(1.0, 1.0, 10.0),
         seed=0,
     )
     model.learn(8000)
