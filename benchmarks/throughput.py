@@ -1,5 +1,5 @@
 """
-Training throughput (env steps per second) of DFP against SB3's DQN on MountainCar-v0, at matched
+Training throughput (env steps per second) of DFP and EnsembleDFP against SB3's DQN on MountainCar-v0, at matched
 settings: batch 128, train_freq 16, gradient_steps 8, learning_starts 1000, one torch thread.
 
 The algorithms run alternately, ``--repeats`` rounds each, in this one process, so that they share
@@ -18,7 +18,7 @@ import torch as th
 from stable_baselines3 import DQN
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from sb3_dfp import DFP
+from sb3_dfp import DFP, EnsembleDFP
 from sb3_dfp.envs import MountainCarMeasurements
 
 MATCHED = dict(batch_size=128, train_freq=16, gradient_steps=8, learning_starts=1000, buffer_size=10_000)
@@ -42,8 +42,8 @@ def make_dqn(seed: int) -> BaseAlgorithm:
     )
 
 
-def make_dfp(seed: int, policy_kwargs: dict | None = None) -> BaseAlgorithm:
-    return DFP(
+def make_dfp(seed: int, policy_kwargs: dict | None = None, algorithm: type[DFP] = DFP) -> BaseAlgorithm:
+    return algorithm(
         "MlpPolicy",
         MountainCarMeasurements(gym.make("MountainCar-v0")),
         # The same exploration schedule as the DQN it is compared with
@@ -73,6 +73,8 @@ def main() -> None:
         "DQN (zoo, [256, 256])": make_dqn,
         "DFP (thesis network)": make_dfp,
         "DFP (DQN-sized network)": lambda seed: make_dfp(seed, DFP_SMALL_NET),
+        "EnsembleDFP (thesis network)": lambda seed: make_dfp(seed, algorithm=EnsembleDFP),
+        "EnsembleDFP (DQN-sized)": lambda seed: make_dfp(seed, DFP_SMALL_NET, algorithm=EnsembleDFP),
     }
     results: dict[str, list[float]] = {name: [] for name in contenders}
     for round_index in range(args.repeats):
@@ -80,11 +82,13 @@ def main() -> None:
             results[name].append(steps_per_second(make_model, args.steps, seed=round_index))
             print(f"round {round_index + 1}: {name}: {results[name][-1]:.0f} steps/s", flush=True)
 
-    baseline = float(np.median(results["DQN (zoo, [256, 256])"]))
-    print(f"\n{'algorithm':<26} {'steps/s (median)':>17} {'x DQN':>7}")
-    for name, values in results.items():
-        median = float(np.median(values))
-        print(f"{name:<26} {median:>17.0f} {median / baseline:>7.2f}")
+    medians = {name: float(np.median(values)) for name, values in results.items()}
+    baseline = medians["DQN (zoo, [256, 256])"]
+    print(f"\n{'algorithm':<30} {'steps/s (median)':>17} {'x DQN':>7} {'x DFP':>7}")
+    for name, median in medians.items():
+        dfp_name = "DFP (DQN-sized network)" if "DQN-sized" in name else "DFP (thesis network)"
+        versus_dfp = f"{median / medians[dfp_name]:>7.2f}" if name.startswith("EnsembleDFP") else ""
+        print(f"{name:<30} {median:>17.0f} {median / baseline:>7.2f} {versus_dfp}")
 
 
 if __name__ == "__main__":

@@ -3,10 +3,19 @@ import os
 from sb3_dfp.common.buffers import MultiHorizonReplayBuffer
 from sb3_dfp.common.wrappers import CumulativeReward, Measure, MeasurementWrapper
 from sb3_dfp.dfp import DFP
+from sb3_dfp.ensemble_dfp import EnsembleDFP, most_uncertain_action
 
 # Read version from file
 version_file = os.path.join(os.path.dirname(__file__), "version.txt")
 with open(version_file) as file_handler:
     __version__ = file_handler.read().strip()
 
-__all__ = ["DFP", "CumulativeReward", "Measure", "MeasurementWrapper", "MultiHorizonReplayBuffer"]
+__all__ = [
+    "DFP",
+    "CumulativeReward",
+    "EnsembleDFP",
+    "Measure",
+    "MeasurementWrapper",
+    "MultiHorizonReplayBuffer",
+    "most_uncertain_action",
+]

@@ -294,3 +294,26 @@ def test_learns_two_goals_and_follows_a_goal_switched_at_test_time():
     # The step counter only decreases: linear outputs predict its negative change
     obs = test_env.reset()
     np.testing.assert_allclose(model.predict_future(obs)[0, :, :, 2], -np.array([[1, 2, 4, 8]] * 3), atol=0.5)
+
+
+@pytest.mark.parametrize("n_members", [1, 3])
+def test_loss_is_the_mse_of_the_taken_action_over_unmasked_targets(n_members):
+    model = small_model(measurement_scales=[2.0, 1.0, 4.0])
+    rng = np.random.default_rng(0)
+    batch, n_actions, n_steps, n_measurements = 8, 3, 6, 3
+    predictions = th.as_tensor(rng.normal(size=(batch, n_members, n_actions, n_steps, n_measurements)), dtype=th.float32)
+    actions = th.as_tensor(rng.integers(0, n_actions, size=(batch, 1)))
+    targets = th.as_tensor(rng.normal(size=(batch, 1, n_steps, n_measurements)), dtype=th.float32)
+    mask = th.as_tensor(rng.random((batch, 1, n_steps)) < 0.7)
+    scales = np.array([2.0, 1.0, 4.0])
+    total = 0.0
+    for member in range(n_members):
+        errors = []
+        for b in range(batch):
+            for k in range(n_steps):
+                if mask[b, 0, k]:
+                    scaled_target = targets[b, 0, k].numpy() / scales
+                    errors += list((predictions[b, member, actions[b, 0], k].numpy() - scaled_target) ** 2)
+        total += np.mean(errors)
+    loss = model._masked_mse(predictions, actions, targets, mask)
+    assert loss.item() == pytest.approx(total, rel=1e-5)

@@ -111,12 +111,20 @@ class PredictionStreams(nn.Module):
         self.expectation = EnsembleLinear(n_members, sizes[-1], n_outputs)
         self.action = EnsembleLinear(n_members, sizes[-1], n_actions * n_outputs)
 
+    def _hidden_features(self, joint: th.Tensor) -> th.Tensor:
+        if joint.dim() == 2:
+            # One batch for all members
+            return self.hidden(joint.expand(2 * self.n_members, *joint.shape))
+        # One batch per member, for both of its streams
+        return self.hidden(joint.repeat(2, 1, 1))
+
     def forward(self, joint: th.Tensor) -> th.Tensor:
         """
-        :param joint: the joint vector, shape (batch, joint_dim)
+        :param joint: the joint vector, shape (batch, joint_dim), or (n_members, batch, joint_dim)
+            to give each member its own batch
         :return: predictions of shape (batch, n_members, n_actions, n_outputs)
         """
-        features = self.hidden(joint.expand(2 * self.n_members, *joint.shape))
+        features = self._hidden_features(joint)
         expectation = self.expectation(features[: self.n_members])
         action = self._action_stream(features[self.n_members :])
         prediction = expectation.unsqueeze(2) + action - action.mean(dim=2, keepdim=True)
@@ -134,5 +142,5 @@ class PredictionStreams(nn.Module):
         :param joint: the joint vector, shape (batch, joint_dim)
         :return: shape (batch, n_members, n_actions, n_outputs)
         """
-        features = self.hidden(joint.expand(2 * self.n_members, *joint.shape))
+        features = self._hidden_features(joint)
         return self._action_stream(features[self.n_members :]).transpose(0, 1)

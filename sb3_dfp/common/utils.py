@@ -1,5 +1,7 @@
 """Small helpers shared by the algorithms."""
 
+from typing import Any
+
 
 class StepSchedule:
     """
@@ -23,3 +25,18 @@ class StepSchedule:
 
     def __repr__(self) -> str:
         return f"StepSchedule({self.initial_value}, decay_factor={self.decay_factor}, decay_fraction={self.decay_fraction})"
+
+
+def set_owned_kwargs(kwargs: dict[str, Any], kwargs_name: str, **owned: Any) -> None:
+    """
+    Set the entries of ``kwargs`` that an algorithm's own parameters decide, refusing a
+    conflicting value given there (it would be lost silently).
+
+    :param kwargs: ``policy_kwargs`` or ``replay_buffer_kwargs``
+    :param kwargs_name: its name, for the error message
+    :param owned: the entries to set
+    """
+    for key, value in owned.items():
+        if key in kwargs and kwargs[key] != value:
+            raise ValueError(f"Pass {key} to the algorithm itself, not in {kwargs_name} (got {kwargs[key]!r} there).")
+        kwargs[key] = value

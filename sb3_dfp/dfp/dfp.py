@@ -1,6 +1,7 @@
 import io
 import pathlib
 import warnings
+from collections import defaultdict
 from collections.abc import Sequence
 from typing import Any, ClassVar, TypeVar
 
@@ -22,7 +23,7 @@ from sb3_dfp.common.buffers import (
     check_future_steps,
     check_measurement_space,
 )
-from sb3_dfp.common.utils import StepSchedule
+from sb3_dfp.common.utils import StepSchedule, set_owned_kwargs
 from sb3_dfp.common.wrappers import MeasurementWrapper
 from sb3_dfp.dfp.policies import DEFAULT_TEMPORAL_COEFFICIENTS, CnnPolicy, DFPPolicy, MlpPolicy, MultiInputPolicy
 
@@ -182,10 +183,10 @@ class DFP(OffPolicyAlgorithm):
         # Copies: SB3 keeps the caller's dicts, which must not change
         self.replay_buffer_kwargs = dict(self.replay_buffer_kwargs)
         self.policy_kwargs = dict(self.policy_kwargs)
-        _set_owned_kwargs(
+        set_owned_kwargs(
             self.replay_buffer_kwargs, "replay_buffer_kwargs", future_steps=self.future_steps, min_horizon=self.min_horizon
         )
-        _set_owned_kwargs(
+        set_owned_kwargs(
             self.policy_kwargs,
             "policy_kwargs",
             n_future_steps=len(self.future_steps),
@@ -265,18 +266,45 @@ class DFP(OffPolicyAlgorithm):
         self.exploration_rate = self.exploration_schedule(self._current_progress_remaining)
         self.logger.record("rollout/exploration_rate", self.exploration_rate)
 
-    def _prediction_loss(self, replay_data: MultiHorizonReplayBufferSamples) -> th.Tensor:
+    def _sample_replay(self, batch_size: int) -> MultiHorizonReplayBufferSamples:
+        return self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+
+    def _loss_and_predictions(self, replay_data: MultiHorizonReplayBufferSamples) -> tuple[th.Tensor, th.Tensor]:
         """
-        Mean squared error of the predictions for the action taken, over the unmasked targets,
-        summed over ensemble members.
+        :return: the loss on a sampled batch, and the predictions (batch, n_members, n_actions,
+            n_future_steps, n_measurements) it was computed from
         """
         predictions = self.policy.member_predictions(replay_data.observations)
-        actions = replay_data.actions.long().flatten()
-        taken = predictions[th.arange(len(actions), device=self.device), :, actions]
-        targets = (replay_data.targets / self.policy.scales).unsqueeze(1)
-        mask = replay_data.target_mask[:, None, :, None]
-        squared_errors = th.where(mask, (taken - targets) ** 2, 0.0)
-        n_targets = mask.sum().clamp(min=1) * self.policy.n_measurements
+        loss = self._masked_mse(
+            predictions,
+            replay_data.actions.long().view(-1, 1),
+            replay_data.targets.unsqueeze(1),
+            replay_data.target_mask.unsqueeze(1),
+        )
+        return loss, predictions
+
+    def _prediction_loss(self, replay_data: MultiHorizonReplayBufferSamples) -> tuple[th.Tensor, dict[str, float]]:
+        """
+        :return: the loss on a sampled batch, and statistics to log (as ``train/<name>``)
+        """
+        loss, _ = self._loss_and_predictions(replay_data)
+        return loss, {}
+
+    def _masked_mse(self, predictions: th.Tensor, actions: th.Tensor, targets: th.Tensor, mask: th.Tensor) -> th.Tensor:
+        """
+        Mean squared error of the predictions for the actions taken, over the unmasked targets,
+        summed over ensemble members (each member learns as one DFP would).
+
+        :param predictions: (batch, n_members, n_actions, n_future_steps, n_measurements)
+        :param actions: (batch, n_members or 1), the action taken
+        :param targets: raw targets, (batch, n_members or 1, n_future_steps, n_measurements)
+        :param mask: (batch, n_members or 1, n_future_steps)
+        """
+        batch_size, n_members = predictions.shape[:2]
+        index = actions.expand(batch_size, n_members)[:, :, None, None, None]
+        taken = predictions.gather(2, index.expand(-1, -1, 1, *predictions.shape[3:])).squeeze(2)
+        squared_errors = th.where(mask[..., None], (taken - targets / self.policy.scales) ** 2, 0.0)
+        n_targets = mask.expand(batch_size, n_members, -1).sum().clamp(min=1) / n_members * self.policy.n_measurements
         return squared_errors.sum() / n_targets
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
@@ -285,11 +313,12 @@ class DFP(OffPolicyAlgorithm):
         # Update learning rate according to schedule
         self._update_learning_rate(self.policy.optimizer)
 
-        losses = []
+        losses, statistics = [], defaultdict(list)
         for _ in range(gradient_steps):
-            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
-            loss = self._prediction_loss(replay_data)
+            loss, step_statistics = self._prediction_loss(self._sample_replay(batch_size))
             losses.append(loss.item())
+            for name, value in step_statistics.items():
+                statistics[name].append(value)
 
             self.policy.optimizer.zero_grad()
             loss.backward()
@@ -298,6 +327,8 @@ class DFP(OffPolicyAlgorithm):
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/loss", np.mean(losses))
+        for name, values in statistics.items():
+            self.logger.record(f"train/{name}", np.mean(values))
 
     def predict(
         self,
@@ -365,11 +396,3 @@ class DFP(OffPolicyAlgorithm):
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], []
-
-
-def _set_owned_kwargs(kwargs: dict[str, Any], kwargs_name: str, **owned: Any) -> None:
-    """Set the entries that DFP's own parameters decide, refusing a conflicting value given in ``kwargs``."""
-    for key, value in owned.items():
-        if key in kwargs and kwargs[key] != value:
-            raise ValueError(f"Pass {key} to DFP itself, not in {kwargs_name} (got {kwargs[key]!r} there).")
-        kwargs[key] = value

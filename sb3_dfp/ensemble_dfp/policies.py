@@ -1,0 +1,121 @@
+from typing import Any, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+
+from sb3_dfp.common.torch_layers import DFPCnn
+from sb3_dfp.dfp.policies import DFPPolicy
+
+ArrayOrTensor = TypeVar("ArrayOrTensor", np.ndarray, th.Tensor)
+
+
+def most_uncertain_action(predictions: ArrayOrTensor, min_prediction_scale: float = 0.05) -> ArrayOrTensor:
+    """
+    Ensemble-DFP's training-phase action (thesis, section 3.2.2): the action whose future the
+    ensemble is most uncertain about.
+
+    For each action, its members' predictions are divided by their largest absolute value, so that
+    large measurements do not dominate, unless that value is below ``min_prediction_scale``
+    (the thesis' v_l: near-zero predictions vary by orders of magnitude, so they are left as they
+    are and their variance stays near zero); the variance is taken over all members and outputs,
+    and the action with the largest one is picked.
+
+    :param predictions: shape (batch, n_members, n_actions, n_future_steps, n_measurements),
+        a numpy array or a torch tensor
+    :param min_prediction_scale: the thesis' v_l
+    :return: the most uncertain action of each batch row, shape (batch,), of the input's kind
+    """
+    values = th.as_tensor(predictions)
+    # (batch, n_actions, everything the ensemble predicts for that action)
+    per_action = values.transpose(1, 2).flatten(2)
+    scale = per_action.abs().amax(dim=2, keepdim=True)
+    scale = th.where(scale < min_prediction_scale, th.ones_like(scale), scale)
+    actions = (per_action / scale).var(dim=2, unbiased=False).argmax(dim=1)
+    return actions.numpy() if isinstance(predictions, np.ndarray) else actions
+
+
+class EnsembleDFPPolicy(DFPPolicy):
+    """
+    Policy class for Ensemble-DFP: the perception, measurement and goal modules are shared, the
+    expectation and action streams are replicated ``ensemble_size`` times (as batched layers).
+    Acting greedily (``deterministic=True``) uses the members' mean prediction and DFP's goal
+    argmax; acting otherwise (the training phase) picks the most uncertain action.
+
+    :param ensemble_size: number of members
+    :param min_prediction_scale: the thesis' v_l, see :func:`most_uncertain_action`
+    :param uncertainty_exploration: explore by the most uncertain action (the thesis); if False,
+        by the ordinary goal-directed policy, as DFP does
+    See :class:`~sb3_dfp.dfp.policies.DFPPolicy` for the other parameters.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        ensemble_size: int = 5,
+        min_prediction_scale: float = 0.05,
+        uncertainty_exploration: bool = True,
+        **kwargs: Any,
+    ):
+        if int(ensemble_size) != ensemble_size or ensemble_size < 2:
+            raise ValueError(f"ensemble_size must be an integer >= 2, got {ensemble_size}: use DFP for a single predictor.")
+        if min_prediction_scale < 0:
+            raise ValueError(f"min_prediction_scale (v_l) must be >= 0, got {min_prediction_scale}.")
+        # Read by the network's construction in DFPPolicy.__init__
+        self.n_members = int(ensemble_size)
+        self.min_prediction_scale = float(min_prediction_scale)
+        self.uncertainty_exploration = uncertainty_exploration
+        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
+        if deterministic or not self.uncertainty_exploration:
+            return super()._predict(observation, deterministic)
+        return most_uncertain_action(self.member_predictions(observation), self.min_prediction_scale)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            ensemble_size=self.n_members,
+            min_prediction_scale=self.min_prediction_scale,
+            uncertainty_exploration=self.uncertainty_exploration,
+        )
+        return data
+
+
+MlpPolicy = EnsembleDFPPolicy
+
+
+class CnnPolicy(EnsembleDFPPolicy):
+    """Ensemble-DFP policy with the DFP paper's CNN, see :class:`EnsembleDFPPolicy`."""
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        features_extractor_class: type[BaseFeaturesExtractor] = DFPCnn,
+        **kwargs: Any,
+    ):
+        super().__init__(
+            observation_space, action_space, lr_schedule, features_extractor_class=features_extractor_class, **kwargs
+        )
+
+
+class MultiInputPolicy(EnsembleDFPPolicy):
+    """Ensemble-DFP policy reading any dict of inputs, see :class:`EnsembleDFPPolicy`."""
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
+        **kwargs: Any,
+    ):
+        super().__init__(
+            observation_space, action_space, lr_schedule, features_extractor_class=features_extractor_class, **kwargs
+        )

@@ -1,0 +1,155 @@
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import SubprocVecEnv
+from test_dfp import SMALL_NET, corridor_env
+
+from sb3_dfp import EnsembleDFP, most_uncertain_action
+
+
+def thesis_training_policy(member_predictions: np.ndarray, min_prediction_scale: float) -> int:
+    """A direct transcription of the thesis' per-action loop, for one observation (members, outputs, actions)."""
+    n_actions = member_predictions.shape[2]
+    variances = np.zeros(n_actions)
+    for action in range(n_actions):
+        scale = np.max(np.abs(member_predictions[:, :, action]))
+        if scale < min_prediction_scale:
+            scale = 1
+        variances[action] = np.var(member_predictions[:, :, action] / scale)
+    return int(np.argmax(variances))
+
+
+def small_ensemble(env=None, **kwargs) -> EnsembleDFP:
+    kwargs.setdefault("policy_kwargs", SMALL_NET)
+    return EnsembleDFP("MlpPolicy", env if env is not None else corridor_env(), learning_starts=50, batch_size=16, **kwargs)
+
+
+@pytest.mark.parametrize("as_tensor", [False, True])
+def test_most_uncertain_action_matches_the_thesis_loop(as_tensor):
+    rng = np.random.default_rng(0)
+    batch, members, n_actions, n_steps, n_measurements = 200, 5, 4, 6, 3
+    # Predictions of many scales: some actions near zero (below v_l), some large
+    scales = 10.0 ** rng.uniform(-4, 3, size=(batch, 1, n_actions, 1, 1))
+    predictions = (rng.normal(size=(batch, members, n_actions, n_steps, n_measurements)) * scales).astype(np.float32)
+    # The thesis' layout: (members, outputs, actions)
+    expected = [
+        thesis_training_policy(predictions[b].transpose(0, 2, 3, 1).reshape(members, -1, n_actions), 0.05)
+        for b in range(batch)
+    ]
+    inputs = th.as_tensor(predictions) if as_tensor else predictions
+    actions = most_uncertain_action(inputs, 0.05)
+    assert isinstance(actions, th.Tensor if as_tensor else np.ndarray)
+    np.testing.assert_array_equal(np.asarray(actions), expected)
+    assert len(set(expected)) == n_actions  # every action wins somewhere: the check is not trivial
+
+
+def test_exploration_picks_the_action_the_members_disagree_on():
+    model = small_ensemble()
+    model.exploration_rate = 0.0
+    obs, _ = corridor_env().reset(seed=0)
+    predictions = th.ones(1, 5, 3, 6, 3)
+    predictions[0, :, 2, 0, 0] = th.tensor([1.0, 2.0, 3.0, 4.0, 5.0])  # disagreement on action 2 only
+    predictions[0, :, 0] += 5.0  # the goal (green goals) prefers action 0
+    model.policy.member_predictions = lambda obs: predictions  # type: ignore[method-assign]
+    assert model.predict(obs, deterministic=False)[0] == 2
+
+
+def test_goal_directed_exploration_option():
+    model = small_ensemble(uncertainty_exploration=False)
+    model.exploration_rate = 0.0
+    obs = {
+        "measurements": np.random.randn(64, 3).astype(np.float32),
+        "goal": np.random.randn(64, 3).astype(np.float32),
+        "observation": np.random.randint(0, 7, size=64),
+    }
+    np.testing.assert_array_equal(model.predict(obs)[0], model.predict(obs, deterministic=True)[0])
+    model.policy.uncertainty_exploration = True
+    assert (model.predict(obs)[0] != model.predict(obs, deterministic=True)[0]).any()
+
+
+def test_inference_is_the_goal_argmax_of_the_members_mean():
+    model = small_ensemble()
+    obs = {
+        "measurements": np.random.randn(64, 3).astype(np.float32),
+        "goal": np.random.randn(64, 3).astype(np.float32),
+        "observation": np.random.randint(0, 7, size=64),
+    }
+    members = model.predict_member_futures(obs)
+    assert members.shape == (64, 5, 3, 6, 3)
+    np.testing.assert_allclose(model.predict_future(obs), members.mean(axis=1), rtol=1e-5, atol=1e-6)
+    objective = np.einsum("bmatj,t,bj->ba", members.mean(axis=1)[:, None], model.policy.temporal.numpy(), obs["goal"])
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], objective.argmax(axis=1))
+
+
+def test_members_differ_at_initialisation_and_share_the_input_modules():
+    model = small_ensemble()
+    streams = model.policy.streams
+    assert streams.action.weight.shape[0] == 5
+    weights = streams.action.weight.detach()
+    assert all(not th.allclose(weights[0], weights[i]) for i in range(1, 5))
+    obs, _ = corridor_env().reset(seed=0)
+    members = model.predict_member_futures(obs)
+    assert members.std(axis=0).mean() > 1e-3
+    # One perception, measurement and goal module for all members
+    assert sum(1 for name, _ in model.policy.named_children() if name.endswith("_net")) == 3
+
+
+@pytest.mark.parametrize("bootstrap", [False, True])
+def test_members_converge_on_a_deterministic_target(bootstrap):
+    # Only the step counter is predictable and deterministic here: -k at offset k for every action
+    model = small_ensemble(
+        env=corridor_env(goal=(0.0, 0.0, 1.0)),
+        learning_rate=1e-3,
+        train_freq=1,
+        bootstrap=bootstrap,
+        measurement_scales=(1.0, 1.0, 10.0),
+        future_steps=(1, 2, 4),
+        temporal_coefficients=(0.0, 0.0, 1.0),
+        seed=0,
+    )
+    obs, _ = corridor_env().reset(seed=0)
+    before = model.predict_member_futures(obs)[..., 2].std(axis=0).mean()
+    model.learn(2500)
+    after = model.predict_member_futures(obs)[..., 2]
+    # The members' spread shrinks to the SGD noise floor (measured: about 0.2x), around the true change
+    assert after.std(axis=0).mean() < 0.3 * before
+    np.testing.assert_allclose(after.mean(axis=0), -np.array([[1, 2, 4]] * 3), atol=0.5)
+    assert "train/ensemble_variance" in model.logger.name_to_value
+
+
+def test_save_load_keeps_every_member(tmp_path):
+    model = small_ensemble(ensemble_size=3, min_prediction_scale=0.1, bootstrap=True)
+    model.learn(200)
+    model.save(tmp_path / "ensemble")
+    loaded = EnsembleDFP.load(tmp_path / "ensemble", env=corridor_env())
+    obs = {
+        "measurements": np.random.randn(8, 3).astype(np.float32),
+        "goal": np.random.randn(8, 3).astype(np.float32),
+        "observation": np.arange(8) % 7,
+    }
+    np.testing.assert_array_equal(loaded.predict_member_futures(obs), model.predict_member_futures(obs))
+    assert loaded.predict_member_futures(obs).shape[1] == 3
+    assert (loaded.policy.min_prediction_scale, loaded.bootstrap) == (0.1, True)
+    loaded.learn(100, reset_num_timesteps=False)
+
+
+def test_multi_env():
+    env = make_vec_env(corridor_env, n_envs=2, vec_env_cls=SubprocVecEnv)
+    model = small_ensemble(env=env, train_freq=2, bootstrap=True)
+    model.learn(300)
+    assert model.replay_buffer.size() == 150
+    env.close()
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(ensemble_size=1), "ensemble_size"),
+        (dict(ensemble_size=2.5), "ensemble_size"),
+        (dict(min_prediction_scale=-0.1), "v_l"),
+    ],
+)
+def test_bad_ensemble_parameters(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        small_ensemble(**kwargs)
