@@ -23,6 +23,15 @@ def corridor_env(goal=(1.0, 0.0, 0.0), goal_space=None, max_steps=30) -> gym.Env
     )
 
 
+def random_observations(n: int) -> dict[str, np.ndarray]:
+    """A batch of corridor observations with random measurements and goals."""
+    return {
+        "measurements": np.random.randn(n, 3).astype(np.float32),
+        "goal": np.random.randn(n, 3).astype(np.float32),
+        "observation": np.random.randint(0, 7, size=n),
+    }
+
+
 def small_model(env=None, **kwargs) -> DFP:
     kwargs.setdefault("policy_kwargs", SMALL_NET)
     kwargs.setdefault("learning_starts", 50)
@@ -80,11 +89,7 @@ def test_goal_objective_and_action_choice():
     # The policy acts by the argmax of the objective for the goal of each observation
     # (computed from the action stream alone, which must rank the actions as the full predictions do)
     model = small_model()
-    obs = {
-        "measurements": np.random.randn(64, 3).astype(np.float32),
-        "goal": np.random.randn(64, 3).astype(np.float32),
-        "observation": np.random.randint(0, 7, size=64),
-    }
+    obs = random_observations(64)
     obs_tensor, _ = model.policy.obs_to_tensor(obs)
     with th.no_grad():
         objective = goal_objective(model.policy(obs_tensor), obs_tensor["goal"], model.policy.temporal)
@@ -129,11 +134,7 @@ def test_save_load_round_trip(tmp_path):
     model.learn(300)
     model.save(tmp_path / "dfp")
     loaded = DFP.load(tmp_path / "dfp", env=corridor_env())
-    obs = {
-        "measurements": np.random.rand(8, 3).astype(np.float32),
-        "goal": np.random.randn(8, 3).astype(np.float32),
-        "observation": np.arange(8) % 7,
-    }
+    obs = random_observations(8)
     np.testing.assert_array_equal(loaded.predict_future(obs), model.predict_future(obs))
     np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
     assert list(loaded.future_steps) == [1, 3, 9]
@@ -231,7 +232,7 @@ class NaNMeasurement(gym.Wrapper):
         (lambda: DFP("MlpPolicy", corridor_env(), future_steps=(0, 1)), "positive integers"),
         (lambda: DFP("MlpPolicy", corridor_env(), measurement_scales=[1.0]), "measurement_scales"),
         (lambda: DFP("MlpPolicy", corridor_env(), exploration_final_eps=1.5), "exploration_final_eps"),
-        (lambda: DFP("MlpPolicy", corridor_env(), policy_kwargs=dict(n_future_steps=3)), "Pass n_future_steps to DFP"),
+        (lambda: DFP("MlpPolicy", corridor_env(), policy_kwargs=dict(n_future_steps=3)), "Pass n_future_steps to the algorithm itself"),
         (lambda: MeasurementWrapper(TwoGoalCorridor(), corridor_measurements, n_measurements=3, goal=[1, 0]), "one weight"),
         (
             lambda: MeasurementWrapper(TwoGoalCorridor(), corridor_measurements, n_measurements=3, goal_space="neg"),

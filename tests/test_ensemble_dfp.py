@@ -3,7 +3,7 @@ import pytest
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import SubprocVecEnv
-from test_dfp import SMALL_NET, corridor_env
+from test_dfp import SMALL_NET, corridor_env, random_observations
 
 from sb3_dfp import EnsembleDFP, most_uncertain_action
 
@@ -58,11 +58,7 @@ def test_exploration_picks_the_action_the_members_disagree_on():
 def test_goal_directed_exploration_option():
     model = small_ensemble(uncertainty_exploration=False)
     model.exploration_rate = 0.0
-    obs = {
-        "measurements": np.random.randn(64, 3).astype(np.float32),
-        "goal": np.random.randn(64, 3).astype(np.float32),
-        "observation": np.random.randint(0, 7, size=64),
-    }
+    obs = random_observations(64)
     np.testing.assert_array_equal(model.predict(obs)[0], model.predict(obs, deterministic=True)[0])
     model.policy.uncertainty_exploration = True
     assert (model.predict(obs)[0] != model.predict(obs, deterministic=True)[0]).any()
@@ -70,11 +66,7 @@ def test_goal_directed_exploration_option():
 
 def test_inference_is_the_goal_argmax_of_the_members_mean():
     model = small_ensemble()
-    obs = {
-        "measurements": np.random.randn(64, 3).astype(np.float32),
-        "goal": np.random.randn(64, 3).astype(np.float32),
-        "observation": np.random.randint(0, 7, size=64),
-    }
+    obs = random_observations(64)
     members = model.predict_member_futures(obs)
     assert members.shape == (64, 5, 3, 6, 3)
     np.testing.assert_allclose(model.predict_future(obs), members.mean(axis=1), rtol=1e-5, atol=1e-6)
@@ -123,11 +115,7 @@ def test_save_load_keeps_every_member(tmp_path):
     model.learn(200)
     model.save(tmp_path / "ensemble")
     loaded = EnsembleDFP.load(tmp_path / "ensemble", env=corridor_env())
-    obs = {
-        "measurements": np.random.randn(8, 3).astype(np.float32),
-        "goal": np.random.randn(8, 3).astype(np.float32),
-        "observation": np.arange(8) % 7,
-    }
+    obs = random_observations(8)
     np.testing.assert_array_equal(loaded.predict_member_futures(obs), model.predict_member_futures(obs))
     assert loaded.predict_member_futures(obs).shape[1] == 3
     assert (loaded.policy.min_prediction_scale, loaded.bootstrap) == (0.1, True)

@@ -371,25 +371,34 @@ class DFP(OffPolicyAlgorithm):
         :return: shape (n_envs, n_actions, len(future_steps), n_measurements), without the
             first dimension for the observation of a single env
         """
+        return self._predictions_in_units(observation, every_member=False)
+
+    def _predictions_in_units(self, observation: dict[str, np.ndarray], every_member: bool) -> np.ndarray:
         obs_tensor, vectorized = self.policy.obs_to_tensor(observation)
         with th.no_grad():
-            predictions = (self.policy(obs_tensor) * self.policy.scales).cpu().numpy()
-        return predictions if vectorized else predictions[0]
+            predictions = self.policy.member_predictions(obs_tensor)
+            if not every_member:
+                predictions = predictions.mean(dim=1)
+            predictions_in_units = (predictions * self.policy.scales).cpu().numpy()
+        return predictions_in_units if vectorized else predictions_in_units[0]
 
     def learn(
         self: SelfDFP,
         total_timesteps: int,
         callback: MaybeCallback = None,
         log_interval: int = 4,
-        tb_log_name: str = "DFP",
+        tb_log_name: str | None = None,
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfDFP:
+        """
+        See SB3's ``learn()``; the tensorboard run is named after the class unless ``tb_log_name`` is given.
+        """
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,
             log_interval=log_interval,
-            tb_log_name=tb_log_name,
+            tb_log_name=type(self).__name__ if tb_log_name is None else tb_log_name,
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )

@@ -1,5 +1,5 @@
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import torch as th
 from gymnasium import spaces
@@ -52,6 +52,7 @@ class DFPPolicy(BasePolicy):
     :param stream_arch: hidden layer sizes of the expectation and action streams
     :param activation_fn: Activation function (leaky ReLU of slope 0.2 by default)
     :param features_extractor_class: Features extractor for the perception inputs
+        (default: the policy's ``default_features_extractor_class``)
     :param features_extractor_kwargs: Keyword arguments to pass to the features extractor
     :param normalize_images: Whether to divide images by 255
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
@@ -63,6 +64,7 @@ class DFPPolicy(BasePolicy):
     action_space: spaces.Discrete
     # Number of replicated prediction streams (see EnsembleDFPPolicy)
     n_members = 1
+    default_features_extractor_class: ClassVar[type[BaseFeaturesExtractor]] = FlattenExtractor
     # Buffers holding the constructor's temporal coefficients and measurement scales
     temporal: th.Tensor
     scales: th.Tensor
@@ -80,12 +82,14 @@ class DFPPolicy(BasePolicy):
         goal_arch: list[int] | None = None,
         stream_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = DFPLeakyReLU,
-        features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        features_extractor_class: type[BaseFeaturesExtractor] | None = None,
         features_extractor_kwargs: dict[str, Any] | None = None,
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
     ):
+        if features_extractor_class is None:
+            features_extractor_class = self.default_features_extractor_class
         if optimizer_kwargs is None and optimizer_class is th.optim.Adam:
             # The DFP paper's Adam; the fused kernel is about 3x faster on CPU
             optimizer_kwargs = dict(betas=(0.95, 0.999), eps=1e-4, fused=True)
@@ -234,39 +238,15 @@ MlpPolicy = DFPPolicy
 
 
 class CnnPolicy(DFPPolicy):
-    """
-    DFP policy with the DFP paper's CNN as perception module, for an image ``observation``.
-    See :class:`DFPPolicy` for the parameters.
-    """
+    """DFP policy with the DFP paper's CNN as perception module, for an image ``observation``."""
 
-    def __init__(
-        self,
-        observation_space: spaces.Dict,
-        action_space: spaces.Discrete,
-        lr_schedule: Schedule,
-        features_extractor_class: type[BaseFeaturesExtractor] = DFPCnn,
-        **kwargs: Any,
-    ):
-        super().__init__(
-            observation_space, action_space, lr_schedule, features_extractor_class=features_extractor_class, **kwargs
-        )
+    default_features_extractor_class = DFPCnn
 
 
 class MultiInputPolicy(DFPPolicy):
     """
     DFP policy whose perception module reads any number of inputs besides the measurements
     and the goal (SB3's ``CombinedExtractor``: a CNN per image, vectors flattened).
-    See :class:`DFPPolicy` for the parameters.
     """
 
-    def __init__(
-        self,
-        observation_space: spaces.Dict,
-        action_space: spaces.Discrete,
-        lr_schedule: Schedule,
-        features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
-        **kwargs: Any,
-    ):
-        super().__init__(
-            observation_space, action_space, lr_schedule, features_extractor_class=features_extractor_class, **kwargs
-        )
+    default_features_extractor_class = CombinedExtractor

@@ -1,16 +1,13 @@
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import MaybeCallback
 
 from sb3_dfp.common.buffers import MultiHorizonReplayBufferSamples
 from sb3_dfp.common.utils import set_owned_kwargs
 from sb3_dfp.dfp.dfp import DFP
 from sb3_dfp.ensemble_dfp.policies import CnnPolicy, EnsembleDFPPolicy, MlpPolicy, MultiInputPolicy
-
-SelfEnsembleDFP = TypeVar("SelfEnsembleDFP", bound="EnsembleDFP")
 
 
 class EnsembleDFP(DFP):
@@ -101,25 +98,4 @@ class EnsembleDFP(DFP):
         :return: shape (n_envs, ensemble_size, n_actions, len(future_steps), n_measurements),
             without the first dimension for the observation of a single env
         """
-        obs_tensor, vectorized = self.policy.obs_to_tensor(observation)
-        with th.no_grad():
-            predictions = (self.policy.member_predictions(obs_tensor) * self.policy.scales).cpu().numpy()
-        return predictions if vectorized else predictions[0]
-
-    def learn(
-        self: SelfEnsembleDFP,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        log_interval: int = 4,
-        tb_log_name: str = "EnsembleDFP",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> SelfEnsembleDFP:
-        return super().learn(
-            total_timesteps=total_timesteps,
-            callback=callback,
-            log_interval=log_interval,
-            tb_log_name=tb_log_name,
-            reset_num_timesteps=reset_num_timesteps,
-            progress_bar=progress_bar,
-        )
+        return self._predictions_in_units(observation, every_member=True)

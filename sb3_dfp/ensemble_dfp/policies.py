@@ -3,7 +3,7 @@ from typing import Any, TypeVar
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor
+from stable_baselines3.common.torch_layers import CombinedExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 
 from sb3_dfp.common.torch_layers import DFPCnn
@@ -92,30 +92,10 @@ MlpPolicy = EnsembleDFPPolicy
 class CnnPolicy(EnsembleDFPPolicy):
     """Ensemble-DFP policy with the DFP paper's CNN, see :class:`EnsembleDFPPolicy`."""
 
-    def __init__(
-        self,
-        observation_space: spaces.Dict,
-        action_space: spaces.Discrete,
-        lr_schedule: Schedule,
-        features_extractor_class: type[BaseFeaturesExtractor] = DFPCnn,
-        **kwargs: Any,
-    ):
-        super().__init__(
-            observation_space, action_space, lr_schedule, features_extractor_class=features_extractor_class, **kwargs
-        )
+    default_features_extractor_class = DFPCnn
 
 
 class MultiInputPolicy(EnsembleDFPPolicy):
     """Ensemble-DFP policy reading any dict of inputs, see :class:`EnsembleDFPPolicy`."""
 
-    def __init__(
-        self,
-        observation_space: spaces.Dict,
-        action_space: spaces.Discrete,
-        lr_schedule: Schedule,
-        features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
-        **kwargs: Any,
-    ):
-        super().__init__(
-            observation_space, action_space, lr_schedule, features_extractor_class=features_extractor_class, **kwargs
-        )
+    default_features_extractor_class = CombinedExtractor
