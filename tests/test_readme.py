@@ -14,9 +14,18 @@ def test_readme_has_one_setup_main_job_and_test_command():
     assert "python -m sb3_dfp.train --env MountainCar-v0" in README
 
 
-@pytest.mark.slow
-def test_quick_start_example_runs():
-    code = re.search(r"## Quick start\n\n```python\n(.*?)```", README, re.S).group(1)
+def run_example(section: str) -> dict:
+    code = re.search(rf"## {section}\n\n.*?```python\n(.*?)```", README, re.S).group(1)
     namespace: dict = {}
     exec(compile(code, "README.md", "exec"), namespace)
-    assert namespace["future"].shape == (2, 2, 6, 2)
+    return namespace
+
+
+@pytest.mark.slow
+def test_quick_start_example_runs():
+    assert run_example("Quick start")["future"].shape == (2, 2, 6, 2)
+
+
+@pytest.mark.slow
+def test_ensemble_example_runs():
+    assert run_example("Ensemble-DFP")["members"].shape == (1, 5, 2, 6, 1)
