@@ -4,6 +4,7 @@ from sb3_dfp.common.buffers import MultiHorizonReplayBuffer
 from sb3_dfp.common.wrappers import CumulativeReward, Measure, MeasurementWrapper
 from sb3_dfp.dfp import DFP
 from sb3_dfp.ensemble_dfp import EnsembleDFP, most_uncertain_action
+from sb3_dfp.envs import MountainCarMeasurements  # also registers the MiniGrid maps
 
 # Read version from file
 version_file = os.path.join(os.path.dirname(__file__), "version.txt")
@@ -16,6 +17,7 @@ __all__ = [
     "EnsembleDFP",
     "Measure",
     "MeasurementWrapper",
+    "MountainCarMeasurements",
     "MultiHorizonReplayBuffer",
     "most_uncertain_action",
 ]
