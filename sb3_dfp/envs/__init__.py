@@ -10,4 +10,11 @@ for _map_name in ("Small", "Medium", "Large"):
         kwargs={"map_name": _map_name.lower()},
     )
 
+for _scenario in ("HealthGathering", "HealthGatheringSupreme"):
+    gym.register(
+        f"VizdoomDFP-{_scenario}-v1",
+        entry_point="sb3_dfp.envs.vizdoom:make_health_gathering",
+        kwargs={"env_id": f"Vizdoom{_scenario}-v1"},
+    )
+
 __all__ = ["MountainCarMeasure", "MountainCarMeasurements"]

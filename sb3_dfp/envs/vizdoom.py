@@ -1,0 +1,73 @@
+"""ViZDoom, the DFP paper's domain: health gathering with DFP measurements (extra ``[vizdoom]``)."""
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from PIL import Image
+
+from sb3_dfp.common.buffers import OBSERVATION_KEY
+from sb3_dfp.common.wrappers import MeasurementWrapper
+
+HEALTH_GATHERING_IDS = ("VizdoomHealthGathering-v1", "VizdoomHealthGatheringSupreme-v1")
+
+
+def _game_variables(observation: dict[str, np.ndarray], reward: float, info: dict[str, Any]) -> np.ndarray:
+    return observation["gamevariables"]
+
+
+class VizdoomMeasurements(MeasurementWrapper):
+    """
+    A ViZDoom gymnasium env for DFP: the screen as a grayscale ``screen_size`` square under
+    ``observation`` (for ``CnnPolicy``), the game variables (health, for health gathering) as the
+    measurements, and the goal.
+
+    :param env: a ViZDoom env with ``screen`` and ``gamevariables`` observations
+    :param goal: fixed goal weights, one per game variable (default: all ones)
+    :param goal_space: draw a goal per episode instead ("pos" or "pos-neg")
+    :param screen_size: side of the grayscale screen (the DFP paper: 84)
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        goal: tuple[float, ...] | None = None,
+        goal_space: str | None = None,
+        screen_size: int = 84,
+    ):
+        game_variables = env.observation_space["gamevariables"]  # type: ignore[index]
+        super().__init__(env, _game_variables, n_measurements=game_variables.shape[0], goal=goal, goal_space=goal_space)
+        self.screen_size = screen_size
+        screen_space = spaces.Box(0, 255, shape=(screen_size, screen_size, 1), dtype=np.uint8)
+        assert isinstance(self.observation_space, spaces.Dict)
+        self.observation_space = spaces.Dict({**self.observation_space.spaces, OBSERVATION_KEY: screen_space})
+
+    def _dict_observation(self, observation: Any, measurements: np.ndarray) -> dict[str, Any]:
+        screen = Image.fromarray(observation["screen"]).convert("L")
+        small = screen.resize((self.screen_size, self.screen_size), Image.Resampling.BILINEAR)
+        return super()._dict_observation(np.asarray(small)[:, :, None], measurements)
+
+
+def make_health_gathering(
+    env_id: str = "VizdoomHealthGathering-v1",
+    goal: tuple[float, ...] | None = None,
+    goal_space: str | None = None,
+    screen_size: int = 84,
+    **kwargs: Any,
+) -> gym.Env:
+    """
+    ViZDoom health gathering for DFP, registered as ``VizdoomDFP-HealthGathering-v1`` and
+    ``VizdoomDFP-HealthGatheringSupreme-v1``.
+
+    :param env_id: ``VizdoomHealthGathering-v1`` or ``VizdoomHealthGatheringSupreme-v1``
+    :param kwargs: passed to the ViZDoom env (``frame_skip``, ``max_buttons_pressed``...)
+    See :class:`VizdoomMeasurements` for the other parameters.
+    """
+    if env_id not in HEALTH_GATHERING_IDS:
+        raise ValueError(f"Unknown health gathering env {env_id!r}: choose among {HEALTH_GATHERING_IDS}.")
+    try:
+        import vizdoom.gymnasium_wrapper  # noqa: F401 (registers the ViZDoom envs)
+    except ImportError as error:
+        raise ImportError("ViZDoom is an optional extra: pip install 'sb3-dfp[vizdoom]'") from error
+    return VizdoomMeasurements(gym.make(env_id, **kwargs), goal=goal, goal_space=goal_space, screen_size=screen_size)
