@@ -5,35 +5,13 @@ Train DFP on an env with the project's defaults and report the greedy policy's e
 """
 
 import argparse
-from typing import Any, NamedTuple
 
-import gymnasium as gym
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 
-from sb3_dfp import DFP, MeasurementWrapper
-from sb3_dfp.envs import MountainCarMeasurements
-
-
-class EnvSetup(NamedTuple):
-    """An env's DFP measurements (a wrapper and its kwargs) and the DFP settings that go with them."""
-
-    wrapper: type[gym.Wrapper] = MeasurementWrapper
-    wrapper_kwargs: dict[str, Any] | None = None
-    dfp_kwargs: dict[str, Any] | None = None
-
-
-# Envs with their own measurements; any other env uses its cumulative reward as the one measurement
-ENV_SETUPS = {
-    "MountainCar-v0": EnvSetup(
-        MountainCarMeasurements,
-        # The thesis' [position, velocity, return] never sees the flag within 32 steps from the valley;
-        # the mechanical energy changes within the horizon while the car swings up
-        dict(measurements=("position", "velocity", "energy", "return"), goal=(0.0, 0.0, 1.0, 1.0)),
-        dict(measurement_scales=(0.5, 0.05, 0.0005, 10.0), batch_size=128, train_freq=16, gradient_steps=8),
-    ),
-}
+from sb3_dfp import DFP
+from sb3_dfp.envs.setups import ENV_SETUPS, EnvSetup, make_dfp_env
 
 
 def main() -> None:
@@ -49,12 +27,12 @@ def main() -> None:
     # Small networks: one thread is faster than several
     th.set_num_threads(1)
 
-    setup = ENV_SETUPS.get(args.env, EnvSetup())
     env, eval_env = (
-        make_vec_env(args.env, n_envs=n_envs, seed=seed, wrapper_class=setup.wrapper, wrapper_kwargs=setup.wrapper_kwargs)
+        make_vec_env(make_dfp_env, n_envs=n_envs, seed=seed, env_kwargs=dict(env_id=args.env))
         for n_envs, seed in ((args.n_envs, args.seed), (1, args.seed + 1000))
     )
-    model = DFP("MlpPolicy", env, seed=args.seed, verbose=args.verbose, **(setup.dfp_kwargs or {}))
+    dfp_kwargs = ENV_SETUPS.get(args.env, EnvSetup()).dfp_kwargs or {}
+    model = DFP("MlpPolicy", env, seed=args.seed, verbose=args.verbose, **dfp_kwargs)
     model.learn(args.n_timesteps, progress_bar=args.verbose > 0)
     mean_reward, std_reward = evaluate_policy(model, eval_env, n_eval_episodes=args.eval_episodes)
     print(f"{args.env}: mean reward {mean_reward:.1f} +/- {std_reward:.1f} over {args.eval_episodes} greedy episodes")

@@ -39,14 +39,21 @@ class MountainCarMeasure(Measure):
 
     def __call__(self, observation: Any, reward: float, info: dict[str, Any]) -> np.ndarray:
         self.episode_return += reward
-        position, velocity = float(observation[0]), float(observation[1])
+        return self.of_state(np.asarray(observation[0]), np.asarray(observation[1]), np.asarray(self.episode_return))
+
+    def of_state(self, position: np.ndarray, velocity: np.ndarray, episode_return: np.ndarray) -> np.ndarray:
+        """
+        The measurements of any states (arrays of the same shape), for pictures of the policy.
+
+        :return: shape (*position.shape, n_measurements)
+        """
         values = {
             "position": position,
             "velocity": velocity,
-            "return": self.episode_return,
+            "return": episode_return,
             "energy": _GRAVITY * np.sin(3 * position) / 3 + velocity**2 / 2,
         }
-        return np.array([values[name] for name in self.names])
+        return np.stack([np.broadcast_to(values[name], position.shape) for name in self.names], axis=-1)
 
 
 class MountainCarMeasurements(MeasurementWrapper):
