@@ -29,3 +29,8 @@ def test_quick_start_example_runs():
 @pytest.mark.slow
 def test_ensemble_example_runs():
     assert run_example("Ensemble-DFP")["members"].shape == (1, 5, 2, 6, 1)
+
+
+@pytest.mark.slow
+def test_environments_example_runs():
+    assert run_example("Environments")["model"].num_timesteps == 1_000
