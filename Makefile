@@ -1,5 +1,5 @@
 SHELL=/bin/bash
-LINT_PATHS=sb3_dfp/ tests/ benchmarks/
+LINT_PATHS=sb3_dfp/ tests/ benchmarks/ setup.py sb3_dfp_zoo_hook.py
 
 pytest:
 	python -m pytest tests
@@ -8,7 +8,7 @@ pytest-fast:
 	python -m pytest tests -m "not slow"
 
 type:
-	mypy sb3_dfp
+	mypy sb3_dfp sb3_dfp_zoo_hook.py
 
 lint:
 	# stop the build if there are Python syntax errors or undefined names

@@ -11,7 +11,7 @@ README = (Path(__file__).parent.parent / "README.md").read_text()
 def test_readme_has_one_setup_main_job_and_test_command():
     assert len(re.findall(r"## Install\n\n.*?```bash\n(.*?)```", README, re.S)) == 1
     assert "python -m pytest tests" in README
-    assert "python -m sb3_dfp.train --env MountainCar-v0" in README
+    assert "python -m rl_zoo3.train --algo dfp --env MountainCar-v0" in README
 
 
 def run_example(section: str) -> dict:

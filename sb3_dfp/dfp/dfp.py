@@ -25,7 +25,14 @@ from sb3_dfp.common.buffers import (
 )
 from sb3_dfp.common.utils import StepSchedule, set_owned_kwargs
 from sb3_dfp.common.wrappers import MeasurementWrapper
-from sb3_dfp.dfp.policies import DEFAULT_TEMPORAL_COEFFICIENTS, CnnPolicy, DFPPolicy, MlpPolicy, MultiInputPolicy
+from sb3_dfp.dfp.policies import (
+    DEFAULT_TEMPORAL_COEFFICIENTS,
+    CnnPolicy,
+    DFPPolicy,
+    MlpPolicy,
+    MultiInputPolicy,
+    temporal_preset,
+)
 
 SelfDFP = TypeVar("SelfDFP", bound="DFP")
 
@@ -62,8 +69,8 @@ class DFP(OffPolicyAlgorithm):
     :param gradient_steps: How many gradient steps to do after each rollout
         (-1: as many as steps done in the environment during the rollout)
     :param future_steps: The offsets ``k`` (in steps) at which the changes ``m[t + k] - m[t]`` are predicted
-    :param temporal_coefficients: The weight of each offset in the objective
-        (zero for auxiliary offsets, which are still trained)
+    :param temporal_coefficients: The weight of each offset in the objective (zero for auxiliary
+        offsets, which are still trained), or a preset name: "thesis", "last" or "uniform"
     :param measurement_scales: Per-measurement scales: the targets (and the measurement inputs)
         are divided by them before the loss; the goal weights act on the scaled predictions
     :param min_horizon: Minimum number of remaining steps in its episode for a transition to be sampled
@@ -107,7 +114,7 @@ class DFP(OffPolicyAlgorithm):
         train_freq: int | tuple[int, str] = 4,
         gradient_steps: int = 1,
         future_steps: Sequence[int] = DEFAULT_FUTURE_STEPS,
-        temporal_coefficients: Sequence[float] = DEFAULT_TEMPORAL_COEFFICIENTS,
+        temporal_coefficients: Sequence[float] | str = DEFAULT_TEMPORAL_COEFFICIENTS,
         measurement_scales: Sequence[float] | None = None,
         min_horizon: int = 1,
         lr_decay_factor: float = 0.2,
@@ -126,6 +133,8 @@ class DFP(OffPolicyAlgorithm):
         _init_setup_model: bool = True,
     ):
         self.future_steps = check_future_steps(future_steps)
+        if isinstance(temporal_coefficients, str):
+            temporal_coefficients = temporal_preset(temporal_coefficients, len(self.future_steps))
         if len(temporal_coefficients) != len(self.future_steps):
             raise ValueError(
                 f"temporal_coefficients has {len(temporal_coefficients)} entries but future_steps has "

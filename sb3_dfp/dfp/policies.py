@@ -13,6 +13,25 @@ from sb3_dfp.common.buffers import GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY, 
 from sb3_dfp.common.torch_layers import DFPCnn, DFPLeakyReLU, PredictionStreams
 
 DEFAULT_TEMPORAL_COEFFICIENTS = (0.0, 0.0, 0.0, 0.5, 0.5, 1.0)
+TEMPORAL_PRESETS = ("thesis", "last", "uniform")
+
+
+def temporal_preset(name: str, n_future_steps: int) -> tuple[float, ...]:
+    """
+    Temporal coefficients by name, for any number of future steps: "thesis" weighs the last three
+    offsets 0.5, 0.5, 1 (the first ones are auxiliary targets), "last" only the last offset, and
+    "uniform" every offset alike.
+
+    :param name: one of ``TEMPORAL_PRESETS``
+    :param n_future_steps: number of prediction offsets
+    """
+    if name == "thesis":
+        return ((0.0,) * n_future_steps + (0.5, 0.5, 1.0))[-n_future_steps:]
+    if name == "last":
+        return (0.0,) * (n_future_steps - 1) + (1.0,)
+    if name == "uniform":
+        return (1.0,) * n_future_steps
+    raise ValueError(f"Unknown temporal coefficients preset {name!r}: choose among {TEMPORAL_PRESETS} or give the values.")
 
 
 def goal_objective(predictions: th.Tensor, goal: th.Tensor, temporal_coefficients: th.Tensor) -> th.Tensor:

@@ -81,3 +81,26 @@ class MountainCarMeasurements(MeasurementWrapper):
         if goal is None:
             goal = [1.0 if name == "return" else 0.0 for name in measure.names]
         super().__init__(env, measure, goal=goal, goal_space=goal_space, keep_observation=keep_observation)
+
+
+class MountainCarEnergyMeasurements(MountainCarMeasurements):
+    """
+    MountainCar-v0 with the thesis' measurements and the mechanical energy,
+    [position, velocity, energy, return], goal [0, 0, 1, 1]: the energy changes within DFP's
+    32-step horizon while the car swings up, which the thesis' measurements alone do not show
+    from the valley. The project's MountainCar setup (``hyperparams/dfp.yml``).
+
+    :param env: a MountainCar env
+    :param goal: the fixed goal, one weight per measurement
+    :param goal_space: draw a goal per episode instead ("pos" or "pos-neg")
+    :param keep_observation: also keep [position, velocity] as the ``observation`` input
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        goal: Sequence[float] = (0.0, 0.0, 1.0, 1.0),
+        goal_space: str | None = None,
+        keep_observation: bool = False,
+    ):
+        super().__init__(env, ("position", "velocity", "energy", "return"), goal, goal_space, keep_observation)

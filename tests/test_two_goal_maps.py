@@ -7,7 +7,7 @@ from minigrid.core.world_object import Goal, Lava, Wall
 from stable_baselines3.common.env_checker import check_env
 
 import sb3_dfp  # noqa: F401 (registers the maps)
-from sb3_dfp.envs.minigrid_maps import MAPS
+from sb3_dfp.envs.two_goal_maps import MAPS
 
 LEFT, RIGHT, FORWARD = 0, 1, 2
 MAP_IDS = {"small": "MiniGridDFP-Small-v0", "medium": "MiniGridDFP-Medium-v0", "large": "MiniGridDFP-Large-v0"}

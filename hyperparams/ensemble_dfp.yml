@@ -1,0 +1,53 @@
+# RL Zoo hyperparameters of EnsembleDFP (python -m rl_zoo3.train --algo ensemble_dfp --env ENV_ID).
+# Unlisted parameters take EnsembleDFP's defaults: the thesis' 5 members and v_l (min_prediction_scale)
+# 0.05, and DFP's (lr 1e-4 decayed x0.2 at half of the training, buffer 20000, batch 64, offsets 1..32
+# with temporal coefficients [0, 0, 0, 0.5, 0.5, 1]).
+
+# The thesis' measurements [position, velocity, return] never see the flag from the valley within
+# 32 steps; the mechanical energy changes within the horizon while the car swings up.
+MountainCar-v0:
+  n_timesteps: !!float 5e4
+  policy: 'MlpPolicy'
+  # [position, velocity, energy, return], goal [0, 0, 1, 1]
+  env_wrapper: sb3_dfp.envs.MountainCarEnergyMeasurements
+  measurement_scales: [0.5, 0.05, 0.0005, 10.0]
+  batch_size: 128
+  train_freq: 16
+  gradient_steps: 8
+
+# The cumulative reward is the one measurement (goal [1])
+CartPole-v1:
+  n_timesteps: !!float 5e4
+  policy: 'MlpPolicy'
+  env_wrapper: sb3_dfp.MeasurementWrapper
+  measurement_scales: [10.0]
+  learning_rate: !!float 1e-3
+  exploration_fraction: 0.2
+  exploration_final_eps: 0.05
+
+# The thesis' maps: measurements [green, blue] goals reached
+MiniGridDFP-Small-v0:
+  n_timesteps: !!float 3e4
+  policy: 'MlpPolicy'
+  learning_starts: 1000
+
+MiniGridDFP-Medium-v0:
+  n_timesteps: !!float 1e5
+  policy: 'MlpPolicy'
+  # Goal-agnostic training: any goal works at test time
+  env_kwargs:
+    goal_space: pos-neg
+
+MiniGridDFP-Large-v0:
+  n_timesteps: !!float 2e5
+  policy: 'MlpPolicy'
+  env_kwargs:
+    goal_space: pos-neg
+
+# The DFP paper's domain (extra [vizdoom]): health, scaled as in the paper
+VizdoomDFP-HealthGathering-v1:
+  n_timesteps: !!float 2e5
+  policy: 'CnnPolicy'
+  env_kwargs:
+    frame_skip: 4
+  measurement_scales: [30.0]

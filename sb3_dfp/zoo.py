@@ -1,0 +1,140 @@
+"""
+RL Zoo integration: ``--algo dfp`` and ``--algo ensemble_dfp``, their default hyperparameter
+files and their Optuna samplers.
+
+:func:`register` runs by itself when rl_zoo3 is imported (the startup hook ``sb3_dfp_zoo.pth``
+installed with the package), so the zoo's own commands work unchanged::
+
+    python -m rl_zoo3.train --algo dfp --env MountainCar-v0
+
+The explicit route, which needs no startup hook, is the zoo's recipe for outside algorithms::
+
+    python -m sb3_dfp.zoo train --algo dfp --env MountainCar-v0
+"""
+
+import functools
+import inspect
+import sys
+from pathlib import Path
+from typing import Any
+
+import optuna
+
+from sb3_dfp.dfp import DFP
+from sb3_dfp.dfp.policies import TEMPORAL_PRESETS
+from sb3_dfp.ensemble_dfp import EnsembleDFP
+
+ALGORITHMS: dict[str, type[DFP]] = {"dfp": DFP, "ensemble_dfp": EnsembleDFP}
+# Layer sizes by name, for the samplers (the thesis' are DFP's defaults)
+NET_ARCHS: dict[str, dict[str, list[int]]] = {
+    "small": dict(perception_arch=[64, 64], measurement_arch=[64, 64], goal_arch=[64, 64], stream_arch=[128]),
+    "thesis": {},
+    "wide": dict(perception_arch=[256, 256], measurement_arch=[128, 128], goal_arch=[128, 128], stream_arch=[1024]),
+}
+ZOO_COMMANDS = ("train", "enjoy", "record_video")
+
+
+def hyperparams_path(algo: str) -> Path:
+    """The default hyperparameter file of ``algo``: inside the installed package, or at the top of the source tree."""
+    packaged = Path(__file__).parent / "hyperparams"
+    folder = packaged if packaged.is_dir() else Path(__file__).parent.parent / "hyperparams"
+    return folder / f"{algo}.yml"
+
+
+def convert_dfp_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
+    """Turn the raw parameters of a trial (as Optuna stores them) into DFP's keyword arguments."""
+    hyperparams = dict(sampled_params)
+    hyperparams["batch_size"] = 2 ** hyperparams.pop("batch_size_pow")
+    hyperparams["gradient_steps"] = max(hyperparams["train_freq"] // hyperparams.pop("subsample_steps"), 1)
+    hyperparams["policy_kwargs"] = dict(NET_ARCHS[hyperparams.pop("net_arch")])
+    return hyperparams
+
+
+def sample_dfp_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]) -> dict[str, Any]:
+    """Optuna sampler for DFP: learning rate, batch and buffer sizes, replay ratio, exploration, objective, layers."""
+    raw = {
+        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True),
+        "batch_size_pow": trial.suggest_int("batch_size_pow", 5, 8),
+        "buffer_size": trial.suggest_categorical("buffer_size", [10_000, 20_000, 50_000, 100_000]),
+        "train_freq": trial.suggest_categorical("train_freq", [1, 4, 8, 16]),
+        "subsample_steps": trial.suggest_categorical("subsample_steps", [1, 2, 4]),
+        "exploration_fraction": trial.suggest_float("exploration_fraction", 0.05, 0.6),
+        "exploration_final_eps": trial.suggest_float("exploration_final_eps", 0.0, 0.2),
+        # Presets fit any number of future steps, so no combination is invalid
+        "temporal_coefficients": trial.suggest_categorical("temporal_coefficients", list(TEMPORAL_PRESETS)),
+        "net_arch": trial.suggest_categorical("net_arch", list(NET_ARCHS)),
+    }
+    return convert_dfp_params(raw)
+
+
+def sample_ensemble_dfp_params(
+    trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]
+) -> dict[str, Any]:
+    """Optuna sampler for EnsembleDFP: DFP's parameters, the ensemble size, v_l and bootstrap."""
+    hyperparams = sample_dfp_params(trial, n_actions, n_envs, additional_args)
+    hyperparams["ensemble_size"] = trial.suggest_categorical("ensemble_size", [3, 5, 8])
+    hyperparams["min_prediction_scale"] = trial.suggest_float("min_prediction_scale", 0.005, 0.5, log=True)
+    hyperparams["bootstrap"] = trial.suggest_categorical("bootstrap", [False, True])
+    return hyperparams
+
+
+def _with_default_config(original_init: Any) -> Any:
+    """Make ``ExperimentManager`` read our hyperparameter file when no ``--conf-file`` is given."""
+    signature = inspect.signature(original_init)
+
+    @functools.wraps(original_init)
+    def init(*args: Any, **kwargs: Any) -> None:
+        arguments = signature.bind(*args, **kwargs)
+        if arguments.arguments.get("algo") in ALGORITHMS and arguments.arguments.get("config") is None:
+            arguments.arguments["config"] = str(hyperparams_path(arguments.arguments["algo"]))
+        original_init(*arguments.args, **arguments.kwargs)
+
+    init.sb3_dfp_default_config = True  # type: ignore[attr-defined]
+    return init
+
+
+def _act_greedily(command: str) -> None:
+    """
+    ``enjoy`` and ``record_video`` act greedily for the zoo's own off-policy algorithms (a list
+    local to them); do the same for DFP and EnsembleDFP, whose non-greedy actions are the training
+    phase's (epsilon-greedy, and the most uncertain action), unless ``--stochastic`` is given.
+
+    :param command: the zoo command being run ("train", "enjoy"...)
+    """
+    arguments = sys.argv[1:]
+    algo = arguments[arguments.index("--algo") + 1] if "--algo" in arguments[:-1] else None
+    if command in ("enjoy", "record_video") and algo in ALGORITHMS:
+        if "--stochastic" not in arguments and "--deterministic" not in arguments:
+            sys.argv.append("--deterministic")
+
+
+def register() -> None:
+    """Register DFP and EnsembleDFP with the RL Zoo: algorithms, Optuna samplers and converters, hyperparameter files."""
+    import rl_zoo3.exp_manager
+    import rl_zoo3.hyperparams_opt
+    import rl_zoo3.utils
+
+    rl_zoo3.utils.ALGOS.update(ALGORITHMS)
+    rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER.update(dfp=sample_dfp_params, ensemble_dfp=sample_ensemble_dfp_params)
+    rl_zoo3.hyperparams_opt.HYPERPARAMS_CONVERTER.update(dfp=convert_dfp_params, ensemble_dfp=convert_dfp_params)
+    manager = rl_zoo3.exp_manager.ExperimentManager
+    if not getattr(manager.__init__, "sb3_dfp_default_config", False):
+        manager.__init__ = _with_default_config(manager.__init__)  # type: ignore[method-assign]
+    # ``python -m rl_zoo3.<command>``: the module being run
+    module = sys.orig_argv[sys.orig_argv.index("-m") + 1] if "-m" in sys.orig_argv[:-1] else ""
+    _act_greedily(module.removeprefix("rl_zoo3."))
+
+
+def main() -> None:
+    if len(sys.argv) < 2 or sys.argv[1] not in ZOO_COMMANDS:
+        raise SystemExit(f"usage: python -m sb3_dfp.zoo {{{','.join(ZOO_COMMANDS)}}} [RL Zoo arguments]")
+    command = sys.argv[1]
+    sys.argv = [f"rl_zoo3.{command}", *sys.argv[2:]]
+    register()
+    _act_greedily(command)
+    module = __import__(f"rl_zoo3.{command}", fromlist=[command])
+    getattr(module, command)()
+
+
+if __name__ == "__main__":
+    main()

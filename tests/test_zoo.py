@@ -1,0 +1,131 @@
+"""The RL Zoo's own commands, run as a user runs them, from another folder."""
+
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import optuna
+import pytest
+
+from sb3_dfp import DFP, EnsembleDFP, MeasurementWrapper
+from sb3_dfp.zoo import convert_dfp_params, hyperparams_path, sample_dfp_params, sample_ensemble_dfp_params
+
+POSTGRES = "postgresql://postgres@127.0.0.1:5432/test"
+FAST = ["--num-threads", "1", "--eval-episodes", "2", "--eval-freq", "1000"]
+
+
+def run(arguments: list[str], folder: Path, timeout: int = 600) -> str:
+    result = subprocess.run(arguments, cwd=folder, capture_output=True, text=True, timeout=timeout)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    return result.stdout
+
+
+def zoo(command: str, *arguments: str, folder: Path) -> str:
+    return run([sys.executable, "-m", f"rl_zoo3.{command}", *arguments], folder)
+
+
+def test_startup_hook_imports_nothing_heavy(tmp_path):
+    code = "import sys; print(sorted({'sb3_dfp_zoo_hook', 'torch', 'rl_zoo3', 'sb3_dfp'} & set(sys.modules)))"
+    assert run([sys.executable, "-c", code], tmp_path).strip() == "['sb3_dfp_zoo_hook']"
+
+
+def test_train_then_enjoy_with_the_default_hyperparameters(tmp_path):
+    output = zoo("train", "--algo", "dfp", "--env", "MountainCar-v0", "-n", "1500", *FAST, folder=tmp_path)
+    assert f"Loading hyperparameters from: {hyperparams_path('dfp')}" in output
+    model_path = tmp_path / "logs" / "dfp" / "MountainCar-v0_1" / "MountainCar-v0.zip"
+    model = DFP.load(model_path)
+    # The project's MountainCar setup: 4 measurements, scaled
+    assert model.observation_space["measurements"].shape == (4,)
+    assert list(model.measurement_scales) == [0.5, 0.05, 0.0005, 10.0]
+    output = zoo(
+        "enjoy", "--algo", "dfp", "--env", "MountainCar-v0", "-f", "logs", "-n", "250", "--no-render", folder=tmp_path
+    )
+    assert "Mean reward" in output
+
+
+def test_enjoy_and_record_video_act_greedily(monkeypatch):
+    from sb3_dfp import zoo as dfp_zoo
+
+    for command in ("enjoy", "record_video"):
+        monkeypatch.setattr(sys, "argv", ["rl_zoo3." + command, "--algo", "ensemble_dfp", "--env", "CartPole-v1"])
+        dfp_zoo._act_greedily(command)
+        assert sys.argv[-1] == "--deterministic"
+    monkeypatch.setattr(sys, "argv", ["rl_zoo3.enjoy", "--algo", "dfp", "--stochastic"])
+    dfp_zoo._act_greedily("enjoy")
+    assert "--deterministic" not in sys.argv
+
+
+def test_ensemble_train_and_the_explicit_route(tmp_path):
+    output = zoo("train", "--algo", "ensemble_dfp", "--env", "CartPole-v1", "-n", "1200", *FAST, folder=tmp_path)
+    assert f"Loading hyperparameters from: {hyperparams_path('ensemble_dfp')}" in output
+    assert EnsembleDFP.load(tmp_path / "logs" / "ensemble_dfp" / "CartPole-v1_1" / "CartPole-v1.zip").ensemble_size == 5
+    command = [sys.executable, "-m", "sb3_dfp.zoo", "train", "--algo", "dfp", "--env", "MiniGridDFP-Small-v0", "-n", "1200"]
+    assert "Saving to logs/dfp/MiniGridDFP-Small-v0_1" in run([*command, *FAST], tmp_path)
+
+
+@pytest.mark.parametrize("algo", ["dfp", "ensemble_dfp"])
+def test_optimize_and_reload_a_trial(algo, tmp_path):
+    study = ["--storage", "study.log", "--study-name", "study"]
+    optimize = ["-optimize", "--n-trials", "2", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1"]
+    zoo("train", "--algo", algo, "--env", "CartPole-v1", "-n", "1200", *optimize, *study, *FAST, folder=tmp_path)
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "study.log")))
+    trials = optuna.load_study(study_name="study", storage=storage).trials
+    assert [trial.state for trial in trials] == [optuna.trial.TrialState.COMPLETE] * 2
+    output = zoo(
+        "train", "--algo", algo, "--env", "CartPole-v1", "-n", "500", *study, "--trial-id", "1", *FAST, folder=tmp_path
+    )
+    assert "Loading from Optuna study" in output
+
+
+def test_two_workers_share_a_postgresql_study(tmp_path):
+    # Required in CI: a server that does not answer fails this test
+    study_name = f"sb3-dfp-test-{uuid.uuid4().hex[:8]}"
+    study = ["--storage", POSTGRES, "--study-name", study_name]
+    optuna.create_study(study_name=study_name, storage=POSTGRES, direction="maximize")
+    try:
+        optimize = ["-optimize", "--n-trials", "2", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1"]
+        command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "dfp", "--env", "CartPole-v1", "-n", "1200"]
+        workers = [
+            subprocess.Popen(
+                [*command, *optimize, *study, *FAST], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT
+            )
+            for _ in range(2)
+        ]
+        for worker in workers:
+            output, _ = worker.communicate(timeout=600)
+            assert worker.returncode == 0, output.decode()[-3000:]
+        loaded = optuna.load_study(study_name=study_name, storage=POSTGRES)
+        assert [trial.state for trial in loaded.trials] == [optuna.trial.TrialState.COMPLETE] * 4
+        # The best trial's parameters reload, through the zoo's own loader
+        from rl_zoo3.exp_manager import ExperimentManager
+
+        best = ExperimentManager.load_trial(SimpleNamespace(algo="dfp"), POSTGRES, study_name)  # type: ignore[arg-type]
+        assert best == convert_dfp_params(loaded.best_trial.params)
+        # and on the command line (rl_zoo3 2.9 ignores --trial-id 0: its check is a truth test)
+        index = loaded.trials.index(loaded.best_trial) or 1
+        trial = ["--trial-id", str(index)]
+        output = zoo("train", "--algo", "dfp", "--env", "CartPole-v1", "-n", "500", *study, *trial, *FAST, folder=tmp_path)
+        assert "Loading from Optuna study" in output
+        assert f"('learning_rate', {loaded.trials[index].params['learning_rate']})" in output
+    finally:
+        optuna.delete_study(study_name=study_name, storage=POSTGRES)
+
+
+@pytest.mark.parametrize("sampler", [sample_dfp_params, sample_ensemble_dfp_params])
+def test_every_sampled_combination_builds_and_learns(sampler):
+    import gymnasium as gym
+
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    algorithm = DFP if sampler is sample_dfp_params else EnsembleDFP
+    for _ in range(8):
+        trial = study.ask()
+        kwargs = sampler(trial, 2, 1, {})
+        # The stored raw parameters convert back to the same keyword arguments (--trial-id)
+        extra = {key: kwargs[key] for key in ("ensemble_size", "min_prediction_scale", "bootstrap") if key in kwargs}
+        assert {**convert_dfp_params({k: v for k, v in trial.params.items() if k not in extra}), **extra} == kwargs
+        model = algorithm("MlpPolicy", MeasurementWrapper(gym.make("CartPole-v1")), learning_starts=50, **kwargs)
+        model.learn(100)
+        study.tell(trial, float(np.random.rand()))
