@@ -208,9 +208,7 @@ class DFP(OffPolicyAlgorithm):
 
     @staticmethod
     def _wrap_env(env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
-        if isinstance(env, VecEnv):
-            check_measurement_space(env.observation_space)
-        elif isinstance(env.observation_space, spaces.Dict):
+        if isinstance(env, VecEnv) or isinstance(env.observation_space, spaces.Dict):
             check_measurement_space(env.observation_space)
         else:
             warnings.warn(
