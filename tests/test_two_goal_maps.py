@@ -122,3 +122,24 @@ def test_dfp_trains_on_a_map_by_its_id():
     model.learn(300)
     # The thesis' MiniGrid perception: the one-hot view through 128 -> 128
     assert model.policy.features_extractor.features_dim == 7 * 7 * 20
+
+
+def random_walk_discoveries(map_name: str, n_episodes: int = 100) -> np.ndarray:
+    """Fraction of random-walk episodes that reach each goal at least once."""
+    env = gym.make(MAP_IDS[map_name])
+    rng = np.random.default_rng(0)
+    found = np.zeros(2)
+    for episode in range(n_episodes):
+        env.reset(seed=episode)
+        terminated = truncated = False
+        while not (terminated or truncated):
+            _, _, terminated, truncated, info = env.step(int(rng.integers(3)))
+        found += info["goals_reached"] > 0
+    return found / n_episodes
+
+
+def test_a_random_walk_finds_both_medium_goals_but_not_the_large_blue_one():
+    # Measured over 200 episodes: medium 43% / 55%, large 66% / 0%
+    assert (random_walk_discoveries("medium") > 0.2).all()
+    green, blue = random_walk_discoveries("large")
+    assert green > 0.3 and blue < 0.02
