@@ -44,6 +44,8 @@ def test_train_then_enjoy_with_the_default_hyperparameters(tmp_path):
         "enjoy", "--algo", "dfp", "--env", "MountainCar-v0", "-f", "logs", "-n", "250", "--no-render", folder=tmp_path
     )
     assert "Mean reward" in output
+    zoo("record_video", "--algo", "dfp", "--env", "MountainCar-v0", "-f", "logs", "-n", "100", "-o", "videos", folder=tmp_path)
+    assert list((tmp_path / "videos").glob("*.mp4"))
 
 
 def test_enjoy_and_record_video_act_greedily(monkeypatch):
