@@ -70,6 +70,17 @@ def test_small_map_optimal_path_counts_twenty_goals():
     np.testing.assert_array_equal(obs["measurements"], [20, 0])
 
 
+def test_reward_is_the_goal_weighted_number_of_goals():
+    env = gym.make(MAP_IDS["medium"], goal=(0.5, -1.0))
+    env.reset(seed=0)
+    base = env.unwrapped
+    base.agent_pos, base.agent_dir = (1, 6), 1  # next to the blue goal, facing it
+    assert env.step(FORWARD)[1] == -1.0
+    base.agent_pos, base.agent_dir = (6, 1), 0  # next to the green goal, facing it
+    assert env.step(FORWARD)[1] == 0.5
+    assert env.step(LEFT)[1] == 0.0
+
+
 def test_goal_respawns_in_the_start_area_and_counts_blue():
     env = gym.make(MAP_IDS["medium"])
     env.reset(seed=0)

@@ -65,6 +65,9 @@ class MeasurementWrapper(gym.Wrapper):
     :param goal_space: draw a new goal for every episode instead, uniformly from [0, 1] ("pos")
         or [-1, 1] ("pos-neg") per measurement (goal-agnostic training, as in the thesis)
     :param keep_observation: keep the env's own observation under ``observation``
+    :param reward_from_goal: replace the env's reward by the goal-weighted change of the
+        measurements, ``goal . (m[t+1] - m[t])``: for tasks defined by their measurements (the
+        MiniGrid maps), so that episode rewards (Monitor, evaluation, Optuna) count what the goal asks for
     """
 
     def __init__(
@@ -75,6 +78,7 @@ class MeasurementWrapper(gym.Wrapper):
         goal: Sequence[float] | np.ndarray | None = None,
         goal_space: str | None = None,
         keep_observation: bool = True,
+        reward_from_goal: bool = False,
     ):
         super().__init__(env)
         self.measure = CumulativeReward() if measure is None else measure
@@ -88,6 +92,8 @@ class MeasurementWrapper(gym.Wrapper):
         self.goal_space = goal_space
         self.goal = self._check_goal(np.ones(self.n_measurements) if goal is None else goal)
         self.keep_observation = keep_observation
+        self.reward_from_goal = reward_from_goal
+        self._last_measurements = np.zeros(self.n_measurements, dtype=np.float32)
 
         unbounded = spaces.Box(-np.inf, np.inf, shape=(self.n_measurements,), dtype=np.float32)
         entries: dict[str, spaces.Space] = {MEASUREMENTS_KEY: unbounded, GOAL_KEY: unbounded}
@@ -137,9 +143,13 @@ class MeasurementWrapper(gym.Wrapper):
         if self.goal_space is not None:
             low = 0.0 if self.goal_space == "pos" else -1.0
             self.goal = self.np_random.uniform(low, 1.0, size=self.n_measurements).astype(np.float32)
-        return self._dict_observation(observation, self._measurements(observation, 0.0, info)), info
+        self._last_measurements = self._measurements(observation, 0.0, info)
+        return self._dict_observation(observation, self._last_measurements), info
 
     def step(self, action: Any) -> tuple[dict[str, Any], SupportsFloat, bool, bool, dict[str, Any]]:
         observation, reward, terminated, truncated, info = self.env.step(action)
         measurements = self._measurements(observation, reward, info)
+        if self.reward_from_goal:
+            reward = float(self.goal @ (measurements - self._last_measurements))
+        self._last_measurements = measurements
         return self._dict_observation(observation, measurements), reward, terminated, truncated, info

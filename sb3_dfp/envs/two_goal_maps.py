@@ -88,7 +88,7 @@ class TwoGoalMap(MiniGridEnv):
             self.goals_reached[GOAL_COLORS.index(cell.color)] += 1
             self._respawn()
             observation, terminated = self.gen_obs(), False
-        # The counters are the reward signal; MiniGrid's own reward is dropped
+        # The counters are the task (make_map's reward is their goal-weighted change); MiniGrid's reward is dropped
         return observation, 0.0, terminated, truncated, {**info, "goals_reached": self.goals_reached.copy()}
 
 
@@ -179,7 +179,8 @@ def make_map(
     """
     A map with DFP's dict observation: ``observation`` (the agent's 7x7 view, one-hot encoded by
     minigrid's ``OneHotPartialObsWrapper`` and flattened), ``measurements`` [green, blue goals
-    reached] and ``goal``. Registered as ``MiniGridDFP-Small-v0``, ``-Medium-v0`` and ``-Large-v0``.
+    reached] and ``goal``; the reward is the goal-weighted number of goals reached at the step.
+    Registered as ``MiniGridDFP-Small-v0``, ``-Medium-v0`` and ``-Large-v0``.
 
     :param map_name: "small", "medium" or "large"
     :param goal: fixed goal weights for [green, blue] (default [1, 1])
@@ -196,4 +197,6 @@ def make_map(
         lambda observation: observation["image"].reshape(-1).astype(np.float32),
         spaces.Box(0.0, 1.0, shape=(view_size,), dtype=np.float32),
     )
-    return MeasurementWrapper(env, _goals_reached, n_measurements=len(GOAL_COLORS), goal=goal, goal_space=goal_space)
+    return MeasurementWrapper(
+        env, _goals_reached, n_measurements=len(GOAL_COLORS), goal=goal, goal_space=goal_space, reward_from_goal=True
+    )
