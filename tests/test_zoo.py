@@ -1,5 +1,6 @@
 """The RL Zoo's own commands, run as a user runs them, from another folder."""
 
+import pkgutil
 import subprocess
 import sys
 import uuid
@@ -30,6 +31,9 @@ def zoo(command: str, *arguments: str, folder: Path) -> str:
 def test_startup_hook_imports_nothing_heavy(tmp_path):
     code = "import sys; print(sorted({'sb3_dfp_zoo_hook', 'torch', 'rl_zoo3', 'sb3_dfp'} & set(sys.modules)))"
     assert run([sys.executable, "-c", code], tmp_path).strip() == "['sb3_dfp_zoo_hook']"
+    # Pythons that read .start files (PEP 829) call its entry point instead: it must resolve
+    entry_point = (Path(__file__).parent.parent / "startup" / "sb3_dfp_zoo.start").read_text().strip()
+    assert callable(pkgutil.resolve_name(entry_point))
 
 
 def test_train_then_enjoy_with_the_default_hyperparameters(tmp_path):
