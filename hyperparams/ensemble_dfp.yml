@@ -25,15 +25,19 @@ CartPole-v1:
   exploration_fraction: 0.2
   exploration_final_eps: 0.05
 
-# The thesis' maps: measurements [green, blue] goals reached
+# The thesis' maps: measurements [green, blue] goals reached. Scaled, the counters stay
+# well-sized inputs as a good policy reaches 20 (small map, seed 0: the optimal 20 goals per
+# episode from 15k to 25k steps, against 15k to 20k unscaled)
 MiniGridDFP-Small-v0:
   n_timesteps: !!float 3e4
   policy: 'MlpPolicy'
   learning_starts: 1000
+  measurement_scales: [5.0, 5.0]
 
 MiniGridDFP-Medium-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
+  measurement_scales: [5.0, 5.0]
   # Goal-agnostic training: any goal works at test time
   env_kwargs:
     goal_space: pos-neg
@@ -41,6 +45,7 @@ MiniGridDFP-Medium-v0:
 MiniGridDFP-Large-v0:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
+  measurement_scales: [5.0, 5.0]
   env_kwargs:
     goal_space: pos-neg
 

@@ -135,3 +135,19 @@ def test_every_sampled_combination_builds_and_learns(sampler):
         model = algorithm("MlpPolicy", MeasurementWrapper(gym.make("CartPole-v1")), learning_starts=50, **kwargs)
         model.learn(100)
         study.tell(trial, float(np.random.rand()))
+
+
+def test_a_plain_install_brings_the_zoo_commands(tmp_path):
+    # A non-editable install in a fresh venv (the other packages from this environment)
+    venv = tmp_path / "venv"
+    run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], tmp_path)
+    python = str(venv / "bin" / "python")
+    repository = str(Path(__file__).parent.parent)
+    wheels = tmp_path / "wheels"
+    run(
+        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation", "-w", str(wheels), repository],
+        tmp_path,
+    )
+    run([python, "-m", "pip", "install", "--quiet", "--no-deps", str(next(wheels.glob("*.whl")))], tmp_path)
+    output = run([python, "-m", "rl_zoo3.train", "--algo", "dfp", "--env", "CartPole-v1", "-n", "600", *FAST], tmp_path)
+    assert f"Loading hyperparameters from: {venv}" in output and "sb3_dfp/hyperparams/dfp.yml" in output
