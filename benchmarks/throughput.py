@@ -1,6 +1,9 @@
 """
-Training throughput (env steps per second) of DFP and EnsembleDFP against SB3's DQN on MountainCar-v0, at matched
-settings: batch 128, train_freq 16, gradient_steps 8, learning_starts 1000, one torch thread.
+Training throughput (env steps per second) of DFP and EnsembleDFP against SB3's DQN and
+sb3-contrib's QR-DQN on MountainCar-v0, at matched settings: batch 128, train_freq 16,
+gradient_steps 8, learning_starts 1000, one torch thread; plus the collection-only speed of the
+same loop (no gradient step: the ceiling), and the time to sample a batch from the
+MultiHorizonReplayBuffer against SB3's DictReplayBuffer.
 
 The algorithms run alternately, ``--repeats`` rounds each, in this one process, so that they share
 the machine's load; the ratio of the medians is the figure to report.
@@ -15,8 +18,10 @@ from collections.abc import Callable
 import gymnasium as gym
 import numpy as np
 import torch as th
+from sb3_contrib import QRDQN
 from stable_baselines3 import DQN
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.buffers import DictReplayBuffer
 
 from sb3_dfp import DFP, EnsembleDFP
 from sb3_dfp.envs import MountainCarMeasurements
@@ -26,9 +31,9 @@ MATCHED = dict(batch_size=128, train_freq=16, gradient_steps=8, learning_starts=
 DFP_SMALL_NET = dict(measurement_arch=[64, 64], goal_arch=[64, 64], stream_arch=[256])
 
 
-def make_dqn(seed: int) -> BaseAlgorithm:
-    # The RL Zoo's tuned DQN for MountainCar-v0, with the matched settings
-    return DQN(
+def make_dqn(seed: int, algorithm: type[DQN] | type[QRDQN] = DQN) -> BaseAlgorithm:
+    # The RL Zoo's tuned DQN (and QR-DQN) for MountainCar-v0, with the matched settings
+    return algorithm(
         "MlpPolicy",
         gym.make("MountainCar-v0"),
         learning_rate=4e-3,
@@ -36,7 +41,8 @@ def make_dqn(seed: int) -> BaseAlgorithm:
         target_update_interval=600,
         exploration_fraction=0.2,
         exploration_final_eps=0.07,
-        policy_kwargs=dict(net_arch=[256, 256]),
+        # The zoo's QR-DQN has 25 quantiles
+        policy_kwargs=dict(net_arch=[256, 256], **({"n_quantiles": 25} if algorithm is QRDQN else {})),
         seed=seed,
         **MATCHED,
     )
@@ -62,6 +68,32 @@ def steps_per_second(make_model: Callable[[int], BaseAlgorithm], steps: int, see
     return steps / (time.perf_counter() - start)
 
 
+def collection_only(seed: int) -> BaseAlgorithm:
+    """DFP's loop without gradient steps: acting, stepping and storing only."""
+    model = make_dfp(seed)
+    model.gradient_steps = 0
+    return model
+
+
+def sampling_microseconds(n_samples: int = 2000) -> dict[str, float]:
+    """Time to sample a batch of 128 from a full buffer of 10000 MountainCar transitions."""
+    model = make_dfp(0)
+    model.learn(10_000)
+    ours = model.replay_buffer
+    theirs = DictReplayBuffer(10_000, ours.observation_space, ours.action_space, device="cpu")
+    for key in ours.observations:
+        theirs.observations[key][:] = ours.observations[key]
+        theirs.next_observations[key][:] = ours.observations[key]
+    theirs.full = True
+    timings = {}
+    for name, buffer in (("MultiHorizonReplayBuffer", ours), ("DictReplayBuffer (SB3)", theirs)):
+        start = time.perf_counter()
+        for _ in range(n_samples):
+            buffer.sample(128)
+        timings[name] = (time.perf_counter() - start) / n_samples * 1e6
+    return timings
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=20_000, help="env steps per run")
@@ -75,6 +107,8 @@ def main() -> None:
         "DFP (DQN-sized network)": lambda seed: make_dfp(seed, DFP_SMALL_NET),
         "EnsembleDFP (thesis network)": lambda seed: make_dfp(seed, algorithm=EnsembleDFP),
         "EnsembleDFP (DQN-sized)": lambda seed: make_dfp(seed, DFP_SMALL_NET, algorithm=EnsembleDFP),
+        "QR-DQN (zoo's DQN settings)": lambda seed: make_dqn(seed, QRDQN),
+        "DFP collection only (ceiling)": collection_only,
     }
     results: dict[str, list[float]] = {name: [] for name in contenders}
     for round_index in range(args.repeats):
@@ -89,6 +123,9 @@ def main() -> None:
         dfp_name = "DFP (DQN-sized network)" if "DQN-sized" in name else "DFP (thesis network)"
         versus_dfp = f"{median / medians[dfp_name]:>7.2f}" if name.startswith("EnsembleDFP") else ""
         print(f"{name:<30} {median:>17.0f} {median / baseline:>7.2f} {versus_dfp}")
+    print()
+    for name, microseconds in sampling_microseconds().items():
+        print(f"sample(128), {name:<26} {microseconds:>7.0f} us")
 
 
 if __name__ == "__main__":
