@@ -13,6 +13,7 @@ The explicit route, which needs no startup hook, is the zoo's recipe for outside
 """
 
 import functools
+import importlib
 import inspect
 import sys
 from pathlib import Path
@@ -132,8 +133,7 @@ def main() -> None:
     sys.argv = [f"rl_zoo3.{command}", *sys.argv[2:]]
     register()
     _act_greedily(command)
-    module = __import__(f"rl_zoo3.{command}", fromlist=[command])
-    getattr(module, command)()
+    getattr(importlib.import_module(f"rl_zoo3.{command}"), command)()
 
 
 if __name__ == "__main__":
