@@ -4,7 +4,7 @@ from sb3_dfp.common.buffers import MultiHorizonReplayBuffer
 from sb3_dfp.common.wrappers import CumulativeReward, Measure, MeasurementWrapper
 from sb3_dfp.dfp import DFP
 from sb3_dfp.ensemble_dfp import EnsembleDFP, most_uncertain_action
-from sb3_dfp.envs import MountainCarMeasurements  # also registers the MiniGrid maps
+from sb3_dfp.envs import MountainCarMeasurements  # also registers the MiniGrid and ViZDoom ids
 
 # Read version from file
 version_file = os.path.join(os.path.dirname(__file__), "version.txt")

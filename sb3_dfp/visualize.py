@@ -48,13 +48,21 @@ def load_model(path: str | Path) -> DFP:
     return algorithm.load(path, device="cpu")
 
 
-def _measurement_wrapper(env: gym.Env) -> MeasurementWrapper:
+def _wrapper_layers(env: gym.Env) -> tuple[list[gym.Wrapper], gym.Env]:
+    """The env's wrappers, outermost first, and the env they wrap."""
+    layers: list[gym.Wrapper] = []
     layer: Any = env
-    while not isinstance(layer, MeasurementWrapper):
-        if not isinstance(layer, gym.Wrapper):
-            raise ValueError("The env has no MeasurementWrapper: make it with its DFP measurements.")
+    while isinstance(layer, gym.Wrapper):
+        layers.append(layer)
         layer = layer.env
-    return layer
+    return layers, layer
+
+
+def _measurement_wrapper(env: gym.Env) -> MeasurementWrapper:
+    for layer in _wrapper_layers(env)[0]:
+        if isinstance(layer, MeasurementWrapper):
+            return layer
+    raise ValueError("The env has no MeasurementWrapper: make it with its DFP measurements.")
 
 
 def _goal(env: gym.Env, goal: Sequence[float] | None) -> np.ndarray:
@@ -63,12 +71,8 @@ def _goal(env: gym.Env, goal: Sequence[float] | None) -> np.ndarray:
 
 def _minigrid_observation(env: gym.Env, measurements: np.ndarray, goal: np.ndarray) -> dict[str, np.ndarray]:
     """The DFP observation of the map's current state, through the env's observation wrappers."""
-    layers: list[gym.Wrapper] = []
-    layer: Any = env
-    while isinstance(layer, gym.Wrapper):
-        layers.append(layer)
-        layer = layer.env
-    observation: Any = layer.gen_obs()
+    layers, base = _wrapper_layers(env)
+    observation: Any = base.gen_obs()  # type: ignore[attr-defined]
     for wrapper in reversed(layers):
         if isinstance(wrapper, gym.ObservationWrapper):
             observation = wrapper.observation(observation)
@@ -204,10 +208,10 @@ def plot_predictions(model: DFP, env: gym.Env, path: str | Path, seed: int = 0) 
         predicted.append(model.predict_future(observation)[int(action)])
         observation, _, terminated, truncated, _ = env.step(action)
         measurements.append(observation[MEASUREMENTS_KEY])
-    history = np.array(measurements)
+    history, predictions = np.array(measurements), np.array(predicted)
     future_steps = list(model.future_steps)
-    actual = np.full((len(predicted), len(future_steps), history.shape[1]), np.nan)
-    for t in range(len(predicted)):
+    actual = np.full(predictions.shape, np.nan)
+    for t in range(len(predictions)):
         for index, k in enumerate(future_steps):
             if t + k < len(history):
                 actual[t, index] = history[t + k] - history[t]
@@ -221,7 +225,7 @@ def plot_predictions(model: DFP, env: gym.Env, path: str | Path, seed: int = 0) 
     for j in range(n_measurements):
         for index, k in enumerate(future_steps):
             axis = axes[j, index]
-            axis.plot(np.array(predicted)[:, index, j], label="predicted", color="tab:blue")
+            axis.plot(predictions[:, index, j], label="predicted", color="tab:blue")
             axis.plot(actual[:, index, j], label="actual", color="black", linestyle="--")
             axis.set_title(f"measurement {j}, offset {k}", fontsize=9)
     axes[0, 0].legend(fontsize=8)
