@@ -10,58 +10,33 @@ Each algorithm runs with its shipped hyperparameters: DFP and EnsembleDFP from t
 """
 
 import argparse
-import importlib
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-import rl_zoo3
 import torch as th
 import yaml
+from benchmark_utils import load_entry, make_env, make_model
 from stable_baselines3.common.callbacks import EvalCallback, StopTrainingOnRewardThreshold
-from stable_baselines3.common.env_util import make_vec_env
-
-from sb3_dfp.zoo import ALGORITHMS, hyperparams_path
 
 ENV_ID = "MountainCar-v0"
 SOLVED = -110.0
-# Zoo entries that are not constructor arguments
-NOT_KWARGS = {"n_timesteps", "env_wrapper", "n_envs", "normalize", "frame_stack", "callback"}
 
 
-def load_entry(algo: str) -> dict[str, Any]:
-    """The algorithm's MountainCar-v0 entry: ours for DFP and EnsembleDFP, the RL Zoo's otherwise."""
-    path = hyperparams_path(algo) if algo in ALGORITHMS else Path(rl_zoo3.__file__).parent / "hyperparams" / f"{algo}.yml"
-    with open(path) as file:
-        return yaml.load(file, Loader=yaml.UnsafeLoader)[ENV_ID]  # the zoo's files use !!float tags
-
-
-def make_model(algo: str, seed: int) -> tuple[Any, Any]:
-    entry = load_entry(algo)
-    wrapper = None
-    if "env_wrapper" in entry:
-        module_name, class_name = entry["env_wrapper"].rsplit(".", 1)
-        wrapper = getattr(importlib.import_module(module_name), class_name)
-    env, eval_env = (make_vec_env(ENV_ID, n_envs=1, seed=s, wrapper_class=wrapper) for s in (seed, seed + 10_000))
-    kwargs = {key: value for key, value in entry.items() if key not in NOT_KWARGS}
-    if isinstance(kwargs.get("policy_kwargs"), str):
-        kwargs["policy_kwargs"] = eval(kwargs["policy_kwargs"])  # the zoo's files write them as Python
-    algorithm = ALGORITHMS[algo] if algo in ALGORITHMS else rl_zoo3.ALGOS[algo]
-    return algorithm(env=env, seed=seed, **kwargs), eval_env
-
-
-def steps_to_solve(algo: str, seed: int, max_steps: int, eval_every: int, eval_episodes: int, log_folder: Path) -> int | None:
-    model, eval_env = make_model(algo, seed)
+def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> int | None:
+    entry = load_entry(algo, ENV_ID, args.hyperparams)
+    model = make_model(algo, entry, make_env(entry, ENV_ID, seed), seed)
+    eval_env = make_env(entry, ENV_ID, seed + 10_000)
+    log_path = args.log_folder / algo / f"seed_{seed}"
     evaluation = EvalCallback(
         eval_env,
-        n_eval_episodes=eval_episodes,
-        eval_freq=eval_every,
-        log_path=str(log_folder / algo / f"seed_{seed}"),
+        n_eval_episodes=args.eval_episodes,
+        eval_freq=args.eval_every,
+        log_path=str(log_path),
         callback_on_new_best=StopTrainingOnRewardThreshold(SOLVED, verbose=0),
         verbose=0,
     )
-    model.learn(max_steps, callback=evaluation)
-    results = np.load(log_folder / algo / f"seed_{seed}" / "evaluations.npz")
+    model.learn(args.max_steps, callback=evaluation)
+    results = np.load(log_path / "evaluations.npz")
     solved = np.flatnonzero(results["results"].mean(axis=1) >= SOLVED)
     return int(results["timesteps"][solved[0]]) if len(solved) else None
 
@@ -74,13 +49,16 @@ def main() -> None:
     parser.add_argument("--eval-every", type=int, default=5_000)
     parser.add_argument("--eval-episodes", type=int, default=100)
     parser.add_argument("--log-folder", type=Path, default=Path("benchmark_logs"))
+    parser.add_argument(
+        "--hyperparams", type=yaml.safe_load, default={}, help='YAML mapping over the shipped entry: "{gradient_steps: 16}"'
+    )
     args = parser.parse_args()
     th.set_num_threads(1)
 
     for algo in args.algo:
         steps = []
         for seed in args.seeds:
-            steps.append(steps_to_solve(algo, seed, args.max_steps, args.eval_every, args.eval_episodes, args.log_folder))
+            steps.append(steps_to_solve(algo, seed, args))
             print(f"{algo} seed {seed}: {'not solved' if steps[-1] is None else f'solved at {steps[-1]} steps'}", flush=True)
         solved = [s for s in steps if s is not None]
         median = f"{np.median([s if s is not None else np.inf for s in steps]):.0f}"

@@ -1,0 +1,61 @@
+"""Shared by the benchmark scripts: models and envs from the shipped RL Zoo hyperparameters, results as JSON lines."""
+
+import json
+from pathlib import Path
+from typing import Any
+
+import rl_zoo3
+import yaml
+from rl_zoo3.utils import get_wrapper_class
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_dfp.zoo import ALGORITHMS, hyperparams_path
+
+# Zoo entries that are not constructor arguments
+NOT_KWARGS = {"n_timesteps", "env_wrapper", "env_kwargs", "n_envs", "normalize", "frame_stack", "callback"}
+
+
+def load_entry(algo: str, env_id: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """
+    The algorithm's entry for ``env_id``: ours for DFP and EnsembleDFP, the RL Zoo's otherwise.
+
+    :param overrides: entries replacing the file's (a tuning probe)
+    """
+    path = hyperparams_path(algo) if algo in ALGORITHMS else Path(rl_zoo3.__file__).parent / "hyperparams" / f"{algo}.yml"
+    with open(path) as file:
+        entries = yaml.load(file, Loader=yaml.UnsafeLoader)  # the zoo's files use !!float tags
+    if env_id not in entries:
+        raise ValueError(f"{path} has no entry for {env_id}: add one or pass every setting with --hyperparams.")
+    return {**entries[env_id], **(overrides or {})}
+
+
+def make_env(entry: dict[str, Any], env_id: str, seed: int, **env_kwargs: Any) -> VecEnv:
+    """One env as the zoo makes it from ``entry`` (wrapper and env kwargs), with ``env_kwargs`` on top."""
+    return make_vec_env(
+        env_id,
+        n_envs=1,
+        seed=seed,
+        wrapper_class=get_wrapper_class(entry),  # the zoo's parser: a class name, or a name with its kwargs
+        env_kwargs={**entry.get("env_kwargs", {}), **env_kwargs},
+    )
+
+
+def make_model(algo: str, entry: dict[str, Any], env: VecEnv, seed: int) -> BaseAlgorithm:
+    """The algorithm built from the constructor arguments of ``entry``."""
+    kwargs = {key: value for key, value in entry.items() if key not in NOT_KWARGS}
+    if isinstance(kwargs.get("policy_kwargs"), str):
+        kwargs["policy_kwargs"] = eval(kwargs["policy_kwargs"])  # the zoo's files write them as Python
+    algorithm = ALGORITHMS[algo] if algo in ALGORITHMS else rl_zoo3.ALGOS[algo]
+    return algorithm(env=env, seed=seed, **kwargs)
+
+
+def report(result: dict[str, Any], out: Path | None) -> None:
+    """Print ``result`` as a JSON line, and append it to ``out`` when given."""
+    line = json.dumps(result)
+    print(line, flush=True)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with open(out, "a") as file:
+            file.write(line + "\n")

@@ -1,0 +1,113 @@
+"""
+The thesis' MiniGrid experiments with the shipped hyperparameters (``hyperparams/*.yml``):
+
+- ``small``: greedy green goals per 100-step episode every ``--eval-every`` steps (optimum 20);
+- ``medium``: one goal-agnostic model per seed, evaluated with the goals [1, 0], [0, 1], [1, 1]
+  and [1, -1] (green and blue goals per episode: does it follow the goal?);
+- ``large``: whether training ever reaches the blue goal (the hard-exploration test), and the
+  green and blue goals per episode of the greedy policy at the end.
+
+Each run prints one JSON line per seed and algorithm, and appends it to ``--out``::
+
+    python benchmarks/minigrid_maps.py large --algo dfp ensemble_dfp --seeds 0 1 2 3 4 --out docs/results/minigrid_large.jsonl
+"""
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+import yaml
+from benchmark_utils import load_entry, make_env, make_model, report
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+
+ENV_IDS = {"small": "MiniGridDFP-Small-v0", "medium": "MiniGridDFP-Medium-v0", "large": "MiniGridDFP-Large-v0"}
+# The goals asked for at test time, [green, blue] weights
+TEST_GOALS = {"medium": [[1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, -1.0]], "large": [[0.0, 1.0], [1.0, 1.0]]}
+
+
+class GoalsReachedLog(BaseCallback):
+    """Counts the goals of each colour reached during training, and the step of the first blue one."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.goals_reached = np.zeros(2)
+        self.first_blue_step: int | None = None
+
+    def _on_step(self) -> bool:
+        for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
+            if done:
+                self.goals_reached += info["goals_reached"]
+                if self.first_blue_step is None and info["goals_reached"][1] > 0:
+                    self.first_blue_step = self.num_timesteps
+        return True
+
+
+def goals_per_episode(
+    model: BaseAlgorithm, entry: dict[str, Any], env_id: str, goal: list[float], n_episodes: int
+) -> list[float]:
+    """Mean green and blue goals per episode of the greedy policy asked for ``goal``."""
+    env = make_env(entry, env_id, seed=10_000, goal=goal, goal_space=None)
+    totals = []
+
+    def record(local_vars: dict[str, Any], global_vars: dict[str, Any]) -> None:
+        if local_vars["done"]:
+            totals.append(local_vars["info"]["goals_reached"])
+
+    evaluate_policy(model, env, n_eval_episodes=n_episodes, deterministic=True, callback=record)
+    return [round(float(value), 2) for value in np.mean(totals, axis=0)]
+
+
+def run(map_name: str, algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
+    env_id = ENV_IDS[map_name]
+    entry = load_entry(algo, env_id, args.hyperparams)
+    model = make_model(algo, entry, make_env(entry, env_id, seed), seed)
+    goals_log = GoalsReachedLog()
+    callbacks: list[BaseCallback] = [goals_log]
+    log_path = args.log_folder / map_name / algo / f"seed_{seed}"
+    if map_name == "small":
+        # The small map's reward is the green goals reached: SB3's evaluation counts them
+        eval_env = make_env(entry, env_id, seed + 10_000)
+        callbacks.append(
+            EvalCallback(eval_env, n_eval_episodes=1, eval_freq=args.eval_every, log_path=str(log_path), verbose=0)
+        )
+    steps = args.steps or int(entry["n_timesteps"])
+    model.learn(steps, callback=callbacks)
+    result: dict[str, Any] = {"map": map_name, "algo": algo, "seed": seed, "steps": steps}
+    if map_name == "small":
+        evaluations = np.load(log_path / "evaluations.npz")
+        result["eval_steps"] = evaluations["timesteps"].tolist()
+        result["eval_green_goals"] = evaluations["results"].mean(axis=1).tolist()
+    else:
+        result["training_goals"] = goals_log.goals_reached.tolist()
+        result["first_blue_step"] = goals_log.first_blue_step
+        result["test_goals"] = {
+            str(goal): goals_per_episode(model, entry, env_id, goal, args.eval_episodes) for goal in TEST_GOALS[map_name]
+        }
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("map", choices=sorted(ENV_IDS))
+    parser.add_argument("--algo", nargs="+", default=["dfp"], help="dfp, ensemble_dfp")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    parser.add_argument("--steps", type=int, default=None, help="training steps (default: the entry's n_timesteps)")
+    parser.add_argument("--eval-every", type=int, default=5_000, help="small map: steps between evaluations")
+    parser.add_argument("--eval-episodes", type=int, default=20, help="medium and large maps: test episodes per goal")
+    parser.add_argument("--log-folder", type=Path, default=Path("benchmark_logs"))
+    parser.add_argument("--out", type=Path, default=None, help="JSON lines file to append the results to")
+    parser.add_argument("--hyperparams", type=yaml.safe_load, default={}, help="YAML mapping over the shipped entry")
+    args = parser.parse_args()
+    th.set_num_threads(1)
+
+    for algo in args.algo:
+        for seed in args.seeds:
+            report(run(args.map, algo, seed, args), args.out)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,49 @@
+"""
+Learning curves of ``sample_efficiency.py``'s runs: the greedy mean reward of every seed against
+env steps, one colour per algorithm; a run ends where it solved (mean >= -110), marked by a dot::
+
+    python benchmarks/plot_learning_curves.py --log-folder benchmark_logs --out docs/images/mountain_car_learning_curves.png
+"""
+
+import argparse
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from sample_efficiency import SOLVED
+
+LABELS = {"dfp": "DFP", "ensemble_dfp": "EnsembleDFP", "dqn": "DQN (RL Zoo)", "qrdqn": "QR-DQN (RL Zoo)"}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--log-folder", type=Path, default=Path("benchmark_logs"))
+    parser.add_argument("--algo", nargs="+", default=list(LABELS))
+    parser.add_argument("--out", type=Path, default=Path("mountain_car_learning_curves.png"))
+    args = parser.parse_args()
+
+    figure, axes = plt.subplots(figsize=(8, 4.5))
+    for color, algo in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], args.algo, strict=False):
+        runs = sorted((args.log_folder / algo).glob("seed_*/evaluations.npz"))
+        for index, path in enumerate(runs):
+            evaluations = np.load(path)
+            steps, rewards = evaluations["timesteps"], evaluations["results"].mean(axis=1)
+            axes.plot(
+                steps, rewards, color=color, alpha=0.7, label=f"{LABELS[algo]} ({len(runs)} seeds)" if index == 0 else None
+            )
+            if rewards[-1] >= SOLVED:
+                axes.plot(steps[-1], rewards[-1], "o", color=color)
+    axes.axhline(SOLVED, color="black", linestyle="--", linewidth=1, label="solved (-110)")
+    axes.set_xlabel("env steps")
+    axes.set_ylabel("greedy mean reward (100 episodes)")
+    axes.set_title("MountainCar-v0")
+    axes.legend(loc="lower right")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(args.out, dpi=100, bbox_inches="tight")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,98 @@
+"""
+ViZDoom health gathering (the DFP paper's D1): mean health at episode end of the greedy policy
+after ``--steps`` env steps, for DFP (``CnnPolicy``, the shipped hyperparameters), SB3's DQN at
+the same budget, and a random policy. The paper's DFP reaches 97.7 after 50M+ steps. Needs the
+``[vizdoom]`` extra::
+
+    python benchmarks/vizdoom_health.py --algo random dfp dqn --steps 50000 --out docs/results/vizdoom_health.jsonl
+"""
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+import yaml
+from benchmark_utils import load_entry, make_env, make_model, report
+from stable_baselines3 import DQN
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_dfp.common.buffers import MEASUREMENTS_KEY
+
+ENV_ID = "VizdoomDFP-HealthGathering-v1"
+# SB3's DQN with the RL Zoo's Atari settings, the exploration and the start shrunk to the budget
+DQN_KWARGS = dict(
+    policy="MultiInputPolicy",
+    buffer_size=100_000,
+    learning_rate=1e-4,
+    batch_size=32,
+    learning_starts=1_000,
+    target_update_interval=1_000,
+    train_freq=4,
+    gradient_steps=1,
+    exploration_fraction=0.1,
+    exploration_final_eps=0.01,
+    optimize_memory_usage=False,
+)
+
+
+class RandomAgent:
+    """Uniformly random actions, with SB3's ``predict`` signature for ``evaluate_policy``."""
+
+    def __init__(self, env: VecEnv) -> None:
+        self.env = env
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False) -> Any:
+        return np.array([self.env.action_space.sample() for _ in range(self.env.num_envs)]), None
+
+
+def health_at_episode_end(agent: BaseAlgorithm | RandomAgent, env: VecEnv, n_episodes: int) -> list[float]:
+    """The health measurement of each episode's last observation."""
+    healths = []
+
+    def record(local_vars: dict[str, Any], global_vars: dict[str, Any]) -> None:
+        if local_vars["done"]:
+            healths.append(float(local_vars["info"]["terminal_observation"][MEASUREMENTS_KEY][0]))
+
+    evaluate_policy(agent, env, n_eval_episodes=n_episodes, deterministic=True, callback=record)  # type: ignore[arg-type]
+    return healths
+
+
+def run(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
+    entry = load_entry("dfp", ENV_ID, args.hyperparams if algo == "dfp" else None)
+    env = make_env(entry, ENV_ID, seed)
+    agent: BaseAlgorithm | RandomAgent
+    if algo == "random":
+        agent = RandomAgent(env)
+    elif algo == "dfp":
+        agent = make_model("dfp", entry, env, seed)
+    else:
+        agent = DQN(env=env, seed=seed, **DQN_KWARGS)  # type: ignore[arg-type]
+    if algo != "random":
+        agent.learn(args.steps)
+    healths = health_at_episode_end(agent, make_env(entry, ENV_ID, seed + 10_000), args.eval_episodes)
+    steps = 0 if algo == "random" else args.steps
+    return {"algo": algo, "seed": seed, "steps": steps, "mean_health": round(float(np.mean(healths)), 2), "healths": healths}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", nargs="+", default=["random", "dfp", "dqn"], choices=["random", "dfp", "dqn"])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
+    parser.add_argument("--steps", type=int, default=50_000, help="env steps (each repeats the action frame_skip times)")
+    parser.add_argument("--eval-episodes", type=int, default=20)
+    parser.add_argument("--out", type=Path, default=None, help="JSON lines file to append the results to")
+    parser.add_argument("--hyperparams", type=yaml.safe_load, default={}, help="YAML mapping over DFP's shipped entry")
+    args = parser.parse_args()
+    th.set_num_threads(1)
+
+    for algo in args.algo:
+        for seed in args.seeds:
+            report(run(algo, seed, args), args.out)
+
+
+if __name__ == "__main__":
+    main()
