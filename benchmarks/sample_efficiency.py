@@ -2,11 +2,13 @@
 Sample efficiency on MountainCar-v0: env steps until the greedy policy's mean reward over
 ``--eval-episodes`` episodes reaches -110 (the thesis' "solved"), for several seeds.
 
-Each algorithm runs with its shipped hyperparameters: DFP and EnsembleDFP from this project's
-``hyperparams/*.yml``, DQN and QR-DQN from the RL Zoo's tuned files. Evaluations go to
+Each algorithm runs with its shipped hyperparameters and budget (``n_timesteps``): DFP and
+EnsembleDFP from this project's ``hyperparams/*.yml``, DQN and QR-DQN from the RL Zoo's tuned
+files (120k steps). Evaluations go to
 ``--log-folder/<algo>/seed_<n>/evaluations.npz`` (SB3's EvalCallback), for the learning curves.
 
-    python benchmarks/sample_efficiency.py --algo dfp --seeds 0 1 2 3 4 --max-steps 60000
+    python benchmarks/sample_efficiency.py --algo dfp ensemble_dfp --seeds 0 1 2 3 4
+    python benchmarks/sample_efficiency.py --algo dqn qrdqn --seeds 0 1 2 3 4 --eval-every 10000
 """
 
 import argparse
@@ -35,7 +37,8 @@ def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> int | None
         callback_on_new_best=StopTrainingOnRewardThreshold(SOLVED, verbose=0),
         verbose=0,
     )
-    model.learn(args.max_steps, callback=evaluation)
+    # The entry's budget sets the schedules (exploration, learning-rate decay), as in the zoo
+    model.learn(args.max_steps or int(entry["n_timesteps"]), callback=evaluation)
     results = np.load(log_path / "evaluations.npz")
     solved = np.flatnonzero(results["results"].mean(axis=1) >= SOLVED)
     return int(results["timesteps"][solved[0]]) if len(solved) else None
@@ -45,7 +48,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", nargs="+", default=["dfp"], help="dfp, ensemble_dfp, dqn, qrdqn")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
-    parser.add_argument("--max-steps", type=int, default=120_000, help="the zoo DQN's published budget")
+    parser.add_argument("--max-steps", type=int, default=None, help="training budget (default: the entry's n_timesteps)")
     parser.add_argument("--eval-every", type=int, default=5_000)
     parser.add_argument("--eval-episodes", type=int, default=100)
     parser.add_argument("--log-folder", type=Path, default=Path("benchmark_logs"))
@@ -62,7 +65,7 @@ def main() -> None:
             print(f"{algo} seed {seed}: {'not solved' if steps[-1] is None else f'solved at {steps[-1]} steps'}", flush=True)
         solved = [s for s in steps if s is not None]
         median = f"{np.median([s if s is not None else np.inf for s in steps]):.0f}"
-        print(f"{algo}: {len(solved)}/{len(steps)} seeds solve within {args.max_steps} steps, median {median} steps")
+        print(f"{algo}: {len(solved)}/{len(steps)} seeds solve, median {median} steps")
 
 
 if __name__ == "__main__":

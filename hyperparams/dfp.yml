@@ -42,7 +42,7 @@ MiniGridDFP-Medium-v0:
     goal_space: pos-neg
 
 MiniGridDFP-Large-v0:
-  n_timesteps: !!float 2e5
+  n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   measurement_scales: [5.0, 5.0]
   env_kwargs:

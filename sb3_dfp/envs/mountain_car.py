@@ -10,6 +10,9 @@ from sb3_dfp.common.wrappers import Measure, MeasurementWrapper
 
 # MountainCar's gravity term: velocity += ... - GRAVITY * cos(3 * position)
 _GRAVITY = 0.0025
+_GOAL_POSITION = 0.5
+# The largest energy of any state: the height term's peak plus the top speed's kinetic term
+_MAX_ENERGY = _GRAVITY / 3 + 0.07**2 / 2
 
 
 class MountainCarMeasure(Measure):
@@ -19,7 +22,9 @@ class MountainCarMeasure(Measure):
     - ``position`` and ``velocity``: the observation;
     - ``return``: the cumulative reward of the episode (the thesis' third measurement);
     - ``energy``: the mechanical energy ``0.0025 * sin(3 p) / 3 + v^2 / 2``, which grows while
-      the car swings up, so it changes within DFP's horizon even far from the flag.
+      the car swings up, so it changes within DFP's horizon even far from the flag. At the flag
+      it is the largest energy of any state: otherwise one more swing, which gains more energy
+      than the car keeps when it stops at the flag, would beat reaching the flag.
 
     :param names: which measurements, in order
     """
@@ -51,7 +56,7 @@ class MountainCarMeasure(Measure):
             "position": position,
             "velocity": velocity,
             "return": episode_return,
-            "energy": _GRAVITY * np.sin(3 * position) / 3 + velocity**2 / 2,
+            "energy": np.where(position >= _GOAL_POSITION, _MAX_ENERGY, _GRAVITY * np.sin(3 * position) / 3 + velocity**2 / 2),
         }
         return np.stack([np.broadcast_to(values[name], position.shape) for name in self.names], axis=-1)
 
