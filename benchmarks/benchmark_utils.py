@@ -1,5 +1,6 @@
 """Shared by the benchmark scripts: models and envs from the shipped RL Zoo hyperparameters, results as JSON lines."""
 
+import argparse
 import json
 from pathlib import Path
 from typing import Any
@@ -59,3 +60,12 @@ def report(result: dict[str, Any], out: Path | None) -> None:
         out.parent.mkdir(parents=True, exist_ok=True)
         with open(out, "a") as file:
             file.write(line + "\n")
+
+
+def add_run_arguments(parser: argparse.ArgumentParser, default_seeds: list[int]) -> None:
+    """The options every benchmark script shares: seeds, overrides of the shipped entry, results file."""
+    parser.add_argument("--seeds", type=int, nargs="+", default=default_seeds)
+    parser.add_argument(
+        "--hyperparams", type=yaml.safe_load, default={}, help='YAML mapping over the shipped entry: "{batch_size: 256}"'
+    )
+    parser.add_argument("--out", type=Path, default=None, help="JSON lines file to append the results to")

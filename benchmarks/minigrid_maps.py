@@ -18,8 +18,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
-import yaml
-from benchmark_utils import load_entry, make_env, make_model, report
+from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, report
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -94,13 +93,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("map", choices=sorted(ENV_IDS))
     parser.add_argument("--algo", nargs="+", default=["dfp"], help="dfp, ensemble_dfp")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--steps", type=int, default=None, help="training steps (default: the entry's n_timesteps)")
     parser.add_argument("--eval-every", type=int, default=5_000, help="small map: steps between evaluations")
     parser.add_argument("--eval-episodes", type=int, default=20, help="medium and large maps: test episodes per goal")
     parser.add_argument("--log-folder", type=Path, default=Path("benchmark_logs"))
-    parser.add_argument("--out", type=Path, default=None, help="JSON lines file to append the results to")
-    parser.add_argument("--hyperparams", type=yaml.safe_load, default={}, help="YAML mapping over the shipped entry")
+    add_run_arguments(parser, default_seeds=[0, 1, 2, 3, 4])
     args = parser.parse_args()
     th.set_num_threads(1)
 

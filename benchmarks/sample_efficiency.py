@@ -13,18 +13,18 @@ files (120k steps). Evaluations go to
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch as th
-import yaml
-from benchmark_utils import load_entry, make_env, make_model
+from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, report
 from stable_baselines3.common.callbacks import EvalCallback, StopTrainingOnRewardThreshold
 
 ENV_ID = "MountainCar-v0"
 SOLVED = -110.0
 
 
-def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> int | None:
+def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     entry = load_entry(algo, ENV_ID, args.hyperparams)
     model = make_model(algo, entry, make_env(entry, ENV_ID, seed), seed)
     eval_env = make_env(entry, ENV_ID, seed + 10_000)
@@ -38,34 +38,38 @@ def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> int | None
         verbose=0,
     )
     # The entry's budget sets the schedules (exploration, learning-rate decay), as in the zoo
-    model.learn(args.max_steps or int(entry["n_timesteps"]), callback=evaluation)
+    budget = args.max_steps or int(entry["n_timesteps"])
+    model.learn(budget, callback=evaluation)
     results = np.load(log_path / "evaluations.npz")
-    solved = np.flatnonzero(results["results"].mean(axis=1) >= SOLVED)
-    return int(results["timesteps"][solved[0]]) if len(solved) else None
+    mean_rewards = results["results"].mean(axis=1)
+    solved = np.flatnonzero(mean_rewards >= SOLVED)
+    return {
+        "algo": algo,
+        "seed": seed,
+        "solved_at": int(results["timesteps"][solved[0]]) if len(solved) else None,
+        "best_mean_reward": round(float(mean_rewards.max()), 1),
+        "budget": int(budget),
+    }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", nargs="+", default=["dfp"], help="dfp, ensemble_dfp, dqn, qrdqn")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--max-steps", type=int, default=None, help="training budget (default: the entry's n_timesteps)")
     parser.add_argument("--eval-every", type=int, default=5_000)
     parser.add_argument("--eval-episodes", type=int, default=100)
     parser.add_argument("--log-folder", type=Path, default=Path("benchmark_logs"))
-    parser.add_argument(
-        "--hyperparams", type=yaml.safe_load, default={}, help='YAML mapping over the shipped entry: "{gradient_steps: 16}"'
-    )
+    add_run_arguments(parser, default_seeds=[0, 1, 2, 3, 4])
     args = parser.parse_args()
     th.set_num_threads(1)
 
     for algo in args.algo:
         steps = []
         for seed in args.seeds:
-            steps.append(steps_to_solve(algo, seed, args))
-            print(f"{algo} seed {seed}: {'not solved' if steps[-1] is None else f'solved at {steps[-1]} steps'}", flush=True)
-        solved = [s for s in steps if s is not None]
-        median = f"{np.median([s if s is not None else np.inf for s in steps]):.0f}"
-        print(f"{algo}: {len(solved)}/{len(steps)} seeds solve, median {median} steps")
+            result = steps_to_solve(algo, seed, args)
+            report(result, args.out)
+            steps.append(np.inf if result["solved_at"] is None else result["solved_at"])
+        print(f"{algo}: {np.isfinite(steps).sum()}/{len(steps)} seeds solve, median {np.median(steps):.0f} steps")
 
 
 if __name__ == "__main__":

@@ -8,13 +8,11 @@ the same budget, and a random policy. The paper's DFP reaches 97.7 after 50M+ st
 """
 
 import argparse
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch as th
-import yaml
-from benchmark_utils import load_entry, make_env, make_model, report
+from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, report
 from stable_baselines3 import DQN
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -81,11 +79,9 @@ def run(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", nargs="+", default=["random", "dfp", "dqn"], choices=["random", "dfp", "dqn"])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--steps", type=int, default=50_000, help="env steps (each repeats the action frame_skip times)")
     parser.add_argument("--eval-episodes", type=int, default=20)
-    parser.add_argument("--out", type=Path, default=None, help="JSON lines file to append the results to")
-    parser.add_argument("--hyperparams", type=yaml.safe_load, default={}, help="YAML mapping over DFP's shipped entry")
+    add_run_arguments(parser, default_seeds=[0])
     args = parser.parse_args()
     th.set_num_threads(1)
 
