@@ -1,6 +1,7 @@
 """
 Learning curves of ``sample_efficiency.py``'s runs: the greedy mean reward of every seed against
-env steps, one colour per algorithm; a run ends where it solved (mean >= -110), marked by a dot::
+env steps, one colour per algorithm; a run ends where it solved (mean >= -110), marked by a dot.
+Also prints the table of steps to solve (Markdown)::
 
     python benchmarks/plot_learning_curves.py --log-folder benchmark_logs --out docs/images/mountain_car_learning_curves.png
 """
@@ -26,16 +27,25 @@ def main() -> None:
     args = parser.parse_args()
 
     figure, axes = plt.subplots(figsize=(8, 4.5))
+    print("| algorithm | seeds solving | median steps to solve | steps to solve per seed (best mean if not solved) |")
+    print("|---|---|---|---|")
     for color, algo in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], args.algo, strict=False):
         runs = sorted((args.log_folder / algo).glob("seed_*/evaluations.npz"))
+        solved_at, cells = [], []
         for index, path in enumerate(runs):
             evaluations = np.load(path)
             steps, rewards = evaluations["timesteps"], evaluations["results"].mean(axis=1)
-            axes.plot(
-                steps, rewards, color=color, alpha=0.7, label=f"{LABELS[algo]} ({len(runs)} seeds)" if index == 0 else None
-            )
-            if rewards[-1] >= SOLVED:
-                axes.plot(steps[-1], rewards[-1], "o", color=color)
+            label = f"{LABELS[algo]} ({len(runs)} seeds)" if index == 0 else None
+            axes.plot(steps, rewards, color=color, alpha=0.7, label=label)
+            solved = np.flatnonzero(rewards >= SOLVED)
+            if len(solved):
+                axes.plot(steps[solved[0]], rewards[solved[0]], "o", color=color)
+            solved_at.append(steps[solved[0]] if len(solved) else np.inf)
+            cells.append(f"{steps[solved[0]] // 1000}k" if len(solved) else f"- ({rewards.max():.1f})")
+        if runs:
+            median = np.median(solved_at)
+            median_cell = f"{median / 1000:g}k" if np.isfinite(median) else "not solved"
+            print(f"| {LABELS[algo]} | {np.isfinite(solved_at).sum()}/{len(runs)} | {median_cell} | {', '.join(cells)} |")
     axes.axhline(SOLVED, color="black", linestyle="--", linewidth=1, label="solved (-110)")
     axes.set_xlabel("env steps")
     axes.set_ylabel("greedy mean reward (100 episodes)")
