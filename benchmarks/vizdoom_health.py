@@ -1,10 +1,10 @@
 """
-ViZDoom health gathering (the DFP paper's D1): mean health at episode end of the greedy policy
-after ``--steps`` env steps, for DFP (``CnnPolicy``, the shipped hyperparameters), SB3's DQN at
-the same budget, and a random policy. The paper's DFP reaches 97.7 after 50M+ steps. Needs the
-``[vizdoom]`` extra::
+ViZDoom health gathering (the DFP paper's D1): mean health at episode end of the greedy policy,
+and the mean episode length (how long it survives), after ``--steps`` env steps, for DFP
+(``CnnPolicy``, the shipped hyperparameters), SB3's DQN at the same budget, and a random policy.
+The paper's DFP reaches 97.7 after 50M+ steps. Needs the ``[vizdoom]`` extra::
 
-    python benchmarks/vizdoom_health.py --algo random dfp dqn --steps 50000 --out docs/results/vizdoom_health.jsonl
+    python benchmarks/vizdoom_health.py --algo random dfp dqn --steps 30000 --out docs/results/vizdoom_health.jsonl
 """
 
 import argparse
@@ -47,16 +47,23 @@ class RandomAgent:
         return np.array([self.env.action_space.sample() for _ in range(self.env.num_envs)]), None
 
 
-def health_at_episode_end(agent: BaseAlgorithm | RandomAgent, env: VecEnv, n_episodes: int) -> list[float]:
-    """The health measurement of each episode's last observation."""
+def health_at_episode_end(agent: BaseAlgorithm | RandomAgent, env: VecEnv, n_episodes: int) -> tuple[list[float], list[int]]:
+    """The health measurement of each episode's last observation, and the episode lengths (survival)."""
     healths = []
 
     def record(local_vars: dict[str, Any], global_vars: dict[str, Any]) -> None:
         if local_vars["done"]:
             healths.append(float(local_vars["info"]["terminal_observation"][MEASUREMENTS_KEY][0]))
 
-    evaluate_policy(agent, env, n_eval_episodes=n_episodes, deterministic=True, callback=record)  # type: ignore[arg-type]
-    return healths
+    _, lengths = evaluate_policy(
+        agent,  # type: ignore[arg-type]
+        env,
+        n_eval_episodes=n_episodes,
+        deterministic=True,
+        callback=record,
+        return_episode_rewards=True,
+    )
+    return healths, list(lengths)  # type: ignore[arg-type]
 
 
 def run(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
@@ -71,15 +78,21 @@ def run(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
         agent = DQN(env=env, seed=seed, **DQN_KWARGS)  # type: ignore[arg-type]
     if algo != "random":
         agent.learn(args.steps)
-    healths = health_at_episode_end(agent, make_env(entry, ENV_ID, seed + 10_000), args.eval_episodes)
-    steps = 0 if algo == "random" else args.steps
-    return {"algo": algo, "seed": seed, "steps": steps, "mean_health": round(float(np.mean(healths)), 2), "healths": healths}
+    healths, lengths = health_at_episode_end(agent, make_env(entry, ENV_ID, seed + 10_000), args.eval_episodes)
+    return {
+        "algo": algo,
+        "seed": seed,
+        "steps": 0 if algo == "random" else args.steps,
+        "mean_health": round(float(np.mean(healths)), 2),
+        "mean_episode_length": round(float(np.mean(lengths)), 1),
+        "healths": healths,
+    }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", nargs="+", default=["random", "dfp", "dqn"], choices=["random", "dfp", "dqn"])
-    parser.add_argument("--steps", type=int, default=50_000, help="env steps (each repeats the action frame_skip times)")
+    parser.add_argument("--steps", type=int, default=30_000, help="env steps (each repeats the action frame_skip times)")
     parser.add_argument("--eval-episodes", type=int, default=20)
     add_run_arguments(parser, default_seeds=[0])
     args = parser.parse_args()

@@ -58,3 +58,4 @@ def test_vizdoom_benchmark_random_policy(tmp_path):
     (result,) = read_results(tmp_path / "doom.jsonl")
     assert result["algo"] == "random" and len(result["healths"]) == 2
     assert result["mean_health"] == pytest.approx(np.mean(result["healths"]), abs=0.01)
+    assert result["mean_episode_length"] > 0
