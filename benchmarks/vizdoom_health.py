@@ -4,7 +4,7 @@ and the mean episode length (how long it survives), after ``--steps`` env steps,
 (``CnnPolicy``, the shipped hyperparameters), SB3's DQN at the same budget, and a random policy.
 The paper's DFP reaches 97.7 after 50M+ steps. Needs the ``[vizdoom]`` extra::
 
-    python benchmarks/vizdoom_health.py --algo random dfp dqn --steps 30000 --out docs/results/vizdoom_health.jsonl
+    python benchmarks/vizdoom_health.py --algo random dfp dqn --steps 20000 --out docs/results/vizdoom_health.jsonl
 """
 
 import argparse
@@ -52,8 +52,9 @@ def health_at_episode_end(agent: BaseAlgorithm | RandomAgent, env: VecEnv, n_epi
     healths = []
 
     def record(local_vars: dict[str, Any], global_vars: dict[str, Any]) -> None:
+        # ViZDoom's last observation of an episode is all zeros: read the one before it
         if local_vars["done"]:
-            healths.append(float(local_vars["info"]["terminal_observation"][MEASUREMENTS_KEY][0]))
+            healths.append(float(local_vars["observations"][MEASUREMENTS_KEY][local_vars["i"]][0]))
 
     _, lengths = evaluate_policy(
         agent,  # type: ignore[arg-type]
@@ -92,7 +93,7 @@ def run(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", nargs="+", default=["random", "dfp", "dqn"], choices=["random", "dfp", "dqn"])
-    parser.add_argument("--steps", type=int, default=30_000, help="env steps (each repeats the action frame_skip times)")
+    parser.add_argument("--steps", type=int, default=20_000, help="env steps (each repeats the action frame_skip times)")
     parser.add_argument("--eval-episodes", type=int, default=20)
     add_run_arguments(parser, default_seeds=[0])
     args = parser.parse_args()
