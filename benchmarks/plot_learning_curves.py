@@ -50,7 +50,7 @@ def main() -> None:
     axes.set_xlabel("env steps")
     axes.set_ylabel("greedy mean reward (100 episodes)")
     axes.set_title("MountainCar-v0")
-    axes.legend(loc="lower right")
+    axes.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(args.out, dpi=100, bbox_inches="tight")
 
