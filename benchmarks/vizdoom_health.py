@@ -21,7 +21,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_dfp.common.buffers import MEASUREMENTS_KEY
 
 ENV_ID = "VizdoomDFP-HealthGathering-v1"
-# SB3's DQN with the RL Zoo's Atari settings, the exploration and the start shrunk to the budget
+# SB3's DQN with the RL Zoo's Atari settings, learning from 1k steps on (the zoo: 100k) for the budget
 DQN_KWARGS = dict(
     policy="MultiInputPolicy",
     buffer_size=100_000,
