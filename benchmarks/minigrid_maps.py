@@ -65,16 +65,14 @@ def run(map_name: str, algo: str, seed: int, args: argparse.Namespace) -> dict[s
     entry = load_entry(algo, env_id, args.hyperparams)
     model = make_model(algo, entry, make_env(entry, env_id, seed), seed)
     goals_log = GoalsReachedLog()
-    callbacks: list[BaseCallback] = [goals_log]
     log_path = args.log_folder / map_name / algo / f"seed_{seed}"
+    callback: BaseCallback = goals_log
     if map_name == "small":
         # The small map's reward is the green goals reached: SB3's evaluation counts them
         eval_env = make_env(entry, env_id, seed + 10_000)
-        callbacks.append(
-            EvalCallback(eval_env, n_eval_episodes=1, eval_freq=args.eval_every, log_path=str(log_path), verbose=0)
-        )
+        callback = EvalCallback(eval_env, n_eval_episodes=1, eval_freq=args.eval_every, log_path=str(log_path), verbose=0)
     steps = args.steps or int(entry["n_timesteps"])
-    model.learn(steps, callback=callbacks)
+    model.learn(steps, callback=callback)
     result: dict[str, Any] = {"map": map_name, "algo": algo, "seed": seed, "steps": steps}
     if map_name == "small":
         evaluations = np.load(log_path / "evaluations.npz")

@@ -14,7 +14,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-from sample_efficiency import SOLVED
+from sample_efficiency import SOLVED, first_solved
 
 LABELS = {"dfp": "DFP", "ensemble_dfp": "EnsembleDFP", "dqn": "DQN (RL Zoo)", "qrdqn": "QR-DQN (RL Zoo)"}
 
@@ -37,11 +37,11 @@ def main() -> None:
             steps, rewards = evaluations["timesteps"], evaluations["results"].mean(axis=1)
             label = f"{LABELS[algo]} ({len(runs)} seeds)" if index == 0 else None
             axes.plot(steps, rewards, color=color, alpha=0.7, label=label)
-            solved = np.flatnonzero(rewards >= SOLVED)
-            if len(solved):
-                axes.plot(steps[solved[0]], rewards[solved[0]], "o", color=color)
-            solved_at.append(steps[solved[0]] if len(solved) else np.inf)
-            cells.append(f"{steps[solved[0]] // 1000}k" if len(solved) else f"- ({rewards.max():.1f})")
+            solved = first_solved(evaluations)
+            if solved is not None:
+                axes.plot(steps[solved], rewards[solved], "o", color=color)
+            solved_at.append(np.inf if solved is None else steps[solved])
+            cells.append(f"- ({rewards.max():.1f})" if solved is None else f"{steps[solved] // 1000}k")
         if runs:
             median = np.median(solved_at)
             median_cell = f"{median / 1000:g}k" if np.isfinite(median) else "not solved"

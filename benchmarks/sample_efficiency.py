@@ -24,6 +24,12 @@ ENV_ID = "MountainCar-v0"
 SOLVED = -110.0
 
 
+def first_solved(evaluations: Any) -> int | None:
+    """Index of the first evaluation whose mean reward reaches -110 in an EvalCallback file, or None."""
+    solved = np.flatnonzero(evaluations["results"].mean(axis=1) >= SOLVED)
+    return int(solved[0]) if len(solved) else None
+
+
 def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     entry = load_entry(algo, ENV_ID, args.hyperparams)
     model = make_model(algo, entry, make_env(entry, ENV_ID, seed), seed)
@@ -41,13 +47,12 @@ def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> dict[str, 
     budget = args.max_steps or int(entry["n_timesteps"])
     model.learn(budget, callback=evaluation)
     results = np.load(log_path / "evaluations.npz")
-    mean_rewards = results["results"].mean(axis=1)
-    solved = np.flatnonzero(mean_rewards >= SOLVED)
+    solved = first_solved(results)
     return {
         "algo": algo,
         "seed": seed,
-        "solved_at": int(results["timesteps"][solved[0]]) if len(solved) else None,
-        "best_mean_reward": round(float(mean_rewards.max()), 1),
+        "solved_at": None if solved is None else int(results["timesteps"][solved]),
+        "best_mean_reward": round(float(results["results"].mean(axis=1).max()), 1),
         "budget": int(budget),
     }
 

@@ -11,8 +11,9 @@ from sb3_dfp.common.wrappers import Measure, MeasurementWrapper
 # MountainCar's gravity term: velocity += ... - GRAVITY * cos(3 * position)
 _GRAVITY = 0.0025
 _GOAL_POSITION = 0.5
+_MAX_SPEED = 0.07
 # The largest energy of any state: the height term's peak plus the top speed's kinetic term
-_MAX_ENERGY = _GRAVITY / 3 + 0.07**2 / 2
+_MAX_ENERGY = _GRAVITY / 3 + _MAX_SPEED**2 / 2
 
 
 class MountainCarMeasure(Measure):
