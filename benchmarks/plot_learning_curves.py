@@ -16,7 +16,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 from sample_efficiency import SOLVED, first_solved
 
-LABELS = {"dfp": "DFP", "ensemble_dfp": "EnsembleDFP", "dqn": "DQN (RL Zoo)", "qrdqn": "QR-DQN (RL Zoo)"}
+# Sub-folders of --log-folder by label: one per algorithm, and DFP's runs before tuning (kept for comparison)
+LABELS = {
+    "dfp": "DFP",
+    "dfp_before_tuning": "DFP, before tuning",
+    "ensemble_dfp": "EnsembleDFP",
+    "dqn": "DQN (RL Zoo)",
+    "qrdqn": "QR-DQN (RL Zoo)",
+}
 
 
 def main() -> None:

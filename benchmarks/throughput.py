@@ -3,7 +3,9 @@ Training throughput (env steps per second) of DFP and EnsembleDFP against SB3's 
 sb3-contrib's QR-DQN on MountainCar-v0, at matched settings: batch 128, train_freq 16,
 gradient_steps 8, learning_starts 1000, one torch thread; plus the collection-only speed of the
 same loop (no gradient step: the ceiling), and the time to sample a batch from the
-MultiHorizonReplayBuffer against SB3's DictReplayBuffer.
+MultiHorizonReplayBuffer against SB3's DictReplayBuffer. DFP also runs as shipped (its tuned
+MountainCar entry: wider layers, batch 256, 4 gradient steps per 16 env steps), against the
+zoo's DQN whose shipped entry is the matched settings.
 
 The algorithms run alternately, ``--repeats`` rounds each, in this one process, so that they share
 the machine's load; the ratio of the medians is the figure to report.
@@ -18,6 +20,7 @@ from collections.abc import Callable
 import gymnasium as gym
 import numpy as np
 import torch as th
+from benchmark_utils import load_entry, make_env, make_model
 from sb3_contrib import QRDQN
 from stable_baselines3 import DQN
 from stable_baselines3.common.base_class import BaseAlgorithm
@@ -59,6 +62,12 @@ def make_dfp(seed: int, policy_kwargs: dict | None = None, algorithm: type[DFP] 
         seed=seed,
         **MATCHED,
     )
+
+
+def shipped_dfp(seed: int) -> BaseAlgorithm:
+    """DFP with its MountainCar-v0 entry in ``hyperparams/dfp.yml``."""
+    entry = load_entry("dfp", "MountainCar-v0")
+    return make_model("dfp", entry, make_env(entry, "MountainCar-v0", seed), seed)
 
 
 def steps_per_second(make_model: Callable[[int], BaseAlgorithm], steps: int, seed: int) -> float:
@@ -105,6 +114,7 @@ def main() -> None:
         "DQN (zoo, [256, 256])": make_dqn,
         "DFP (thesis network)": make_dfp,
         "DFP (DQN-sized network)": lambda seed: make_dfp(seed, DFP_SMALL_NET),
+        "DFP (shipped entry)": shipped_dfp,
         "EnsembleDFP (thesis network)": lambda seed: make_dfp(seed, algorithm=EnsembleDFP),
         "EnsembleDFP (DQN-sized)": lambda seed: make_dfp(seed, DFP_SMALL_NET, algorithm=EnsembleDFP),
         "QR-DQN (zoo's DQN settings)": lambda seed: make_dqn(seed, QRDQN),
@@ -112,8 +122,8 @@ def main() -> None:
     }
     results: dict[str, list[float]] = {name: [] for name in contenders}
     for round_index in range(args.repeats):
-        for name, make_model in contenders.items():
-            results[name].append(steps_per_second(make_model, args.steps, seed=round_index))
+        for name, make_contender in contenders.items():
+            results[name].append(steps_per_second(make_contender, args.steps, seed=round_index))
             print(f"round {round_index + 1}: {name}: {results[name][-1]:.0f} steps/s", flush=True)
 
     medians = {name: float(np.median(values)) for name, values in results.items()}

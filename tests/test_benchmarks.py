@@ -59,3 +59,11 @@ def test_vizdoom_benchmark_random_policy(tmp_path):
     assert result["algo"] == "random" and len(result["healths"]) == 2
     assert result["mean_health"] == pytest.approx(np.mean(result["healths"]), abs=0.01)
     assert result["mean_episode_length"] > 0
+
+
+@pytest.mark.slow
+def test_throughput_benchmark_reports_every_contender(tmp_path):
+    output = run_script("throughput.py", "--steps", "1200", "--repeats", "1", folder=tmp_path)
+    for name in ("DQN (zoo", "DFP (thesis network)", "DFP (shipped entry)", "EnsembleDFP (DQN-sized)", "DFP collection"):
+        assert f"round 1: {name}" in output
+    assert "sample(128), MultiHorizonReplayBuffer" in output
