@@ -232,6 +232,8 @@ class NaNMeasurement(gym.Wrapper):
         (lambda: DFP("MlpPolicy", corridor_env(), future_steps=(0, 1)), "positive integers"),
         (lambda: DFP("MlpPolicy", corridor_env(), measurement_scales=[1.0]), "measurement_scales"),
         (lambda: DFP("MlpPolicy", corridor_env(), exploration_final_eps=1.5), "exploration_final_eps"),
+        (lambda: DFP("MlpPolicy", corridor_env(), learning_rate="1e-4"), "learning_rate must be a positive number"),
+        (lambda: DFP("MlpPolicy", corridor_env(), learning_rate=0.0), "learning_rate must be a positive number"),
         (
             lambda: DFP("MlpPolicy", corridor_env(), policy_kwargs=dict(n_future_steps=3)),
             "Pass n_future_steps to the algorithm itself",

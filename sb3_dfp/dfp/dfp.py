@@ -142,8 +142,12 @@ class DFP(OffPolicyAlgorithm):
             )
         if batch_size < 1 or buffer_size < 1:
             raise ValueError(f"batch_size and buffer_size must be positive, got {batch_size} and {buffer_size}.")
-        if not callable(learning_rate) and learning_rate <= 0:
-            raise ValueError(f"learning_rate must be positive, got {learning_rate}.")
+        if not callable(learning_rate) and not (isinstance(learning_rate, (int, float)) and learning_rate > 0):
+            # YAML 1.1 reads 1e-4 (no dot) as a string: the zoo's files write !!float 1e-4
+            raise ValueError(
+                f"learning_rate must be a positive number or a schedule, got {learning_rate!r}: "
+                "in YAML write 1.0e-4 or !!float 1e-4."
+            )
         _check_fraction("lr_decay_factor", lr_decay_factor, allow_zero=False)
         _check_fraction("lr_decay_fraction", lr_decay_fraction)
         for name, value in (
