@@ -16,11 +16,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 from sample_efficiency import SOLVED, first_solved
 
-# Sub-folders of --log-folder by label: one per algorithm, and DFP's runs before tuning (kept for comparison)
+# Sub-folders of --log-folder by label: one per algorithm, and the runs before tuning (kept for comparison)
 LABELS = {
     "dfp": "DFP",
     "dfp_before_tuning": "DFP, before tuning",
     "ensemble_dfp": "EnsembleDFP",
+    "ensemble_dfp_before_tuning": "EnsembleDFP, before tuning",
     "dqn": "DQN (RL Zoo)",
     "qrdqn": "QR-DQN (RL Zoo)",
 }

@@ -5,15 +5,22 @@
 
 # The thesis' measurements [position, velocity, return] never see the flag from the valley within
 # 32 steps; the mechanical energy changes within the horizon while the car swings up.
+# DFP's tuned entry (hyperparams/dfp.yml), checked on 5 seeds for EnsembleDFP (docs/ensemble_dfp.md)
 MountainCar-v0:
-  n_timesteps: !!float 5e4
+  n_timesteps: !!float 4e4
   policy: 'MlpPolicy'
   # [position, velocity, energy, return], goal [0, 0, 1, 1]
   env_wrapper: sb3_dfp.envs.MountainCarEnergyMeasurements
   measurement_scales: [0.5, 0.05, 0.0005, 10.0]
-  batch_size: 128
+  learning_rate: !!float 1e-4
+  batch_size: 256
+  buffer_size: 50000
   train_freq: 16
-  gradient_steps: 8
+  gradient_steps: 4
+  exploration_fraction: 0.301
+  exploration_final_eps: 0.086
+  temporal_coefficients: 'uniform'
+  policy_kwargs: "dict(perception_arch=[256, 256], measurement_arch=[128, 128], goal_arch=[128, 128], stream_arch=[1024])"
 
 # The cumulative reward is the one measurement (goal [1])
 CartPole-v1:
