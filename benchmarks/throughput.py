@@ -29,6 +29,7 @@ from stable_baselines3.common.buffers import DictReplayBuffer
 from sb3_dfp import DFP, EnsembleDFP
 from sb3_dfp.envs import MountainCarMeasurements
 
+ENV_ID = "MountainCar-v0"
 MATCHED = dict(batch_size=128, train_freq=16, gradient_steps=8, learning_starts=1000, buffer_size=10_000)
 # DFP's layer sizes at DQN's capacity ([256, 256] hidden units): modules of 64, streams of 256
 DFP_SMALL_NET = dict(measurement_arch=[64, 64], goal_arch=[64, 64], stream_arch=[256])
@@ -38,7 +39,7 @@ def make_dqn(seed: int, algorithm: type[DQN] | type[QRDQN] = DQN) -> BaseAlgorit
     # The RL Zoo's tuned DQN (and QR-DQN) for MountainCar-v0, with the matched settings
     return algorithm(
         "MlpPolicy",
-        gym.make("MountainCar-v0"),
+        gym.make(ENV_ID),
         learning_rate=4e-3,
         gamma=0.98,
         target_update_interval=600,
@@ -54,7 +55,7 @@ def make_dqn(seed: int, algorithm: type[DQN] | type[QRDQN] = DQN) -> BaseAlgorit
 def make_dfp(seed: int, policy_kwargs: dict | None = None, algorithm: type[DFP] = DFP) -> BaseAlgorithm:
     return algorithm(
         "MlpPolicy",
-        MountainCarMeasurements(gym.make("MountainCar-v0")),
+        MountainCarMeasurements(gym.make(ENV_ID)),
         # The same exploration schedule as the DQN it is compared with
         exploration_fraction=0.2,
         exploration_final_eps=0.07,
@@ -66,12 +67,12 @@ def make_dfp(seed: int, policy_kwargs: dict | None = None, algorithm: type[DFP] 
 
 def shipped_dfp(seed: int) -> BaseAlgorithm:
     """DFP with its MountainCar-v0 entry in ``hyperparams/dfp.yml``."""
-    entry = load_entry("dfp", "MountainCar-v0")
-    return make_model("dfp", entry, make_env(entry, "MountainCar-v0", seed), seed)
+    entry = load_entry("dfp", ENV_ID)
+    return make_model("dfp", entry, make_env(entry, ENV_ID, seed), seed)
 
 
-def steps_per_second(make_model: Callable[[int], BaseAlgorithm], steps: int, seed: int) -> float:
-    model = make_model(seed)
+def steps_per_second(make_contender: Callable[[int], BaseAlgorithm], steps: int, seed: int) -> float:
+    model = make_contender(seed)
     start = time.perf_counter()
     model.learn(steps)
     return steps / (time.perf_counter() - start)

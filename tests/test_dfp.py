@@ -234,6 +234,7 @@ class NaNMeasurement(gym.Wrapper):
         (lambda: DFP("MlpPolicy", corridor_env(), exploration_final_eps=1.5), "exploration_final_eps"),
         (lambda: DFP("MlpPolicy", corridor_env(), learning_rate="1e-4"), "learning_rate must be a positive number"),
         (lambda: DFP("MlpPolicy", corridor_env(), learning_rate=0.0), "learning_rate must be a positive number"),
+        (lambda: DFP("MlpPolicy", corridor_env(), exploration_fraction="5e-2"), "exploration_fraction must be a number"),
         (
             lambda: DFP("MlpPolicy", corridor_env(), policy_kwargs=dict(n_future_steps=3)),
             "Pass n_future_steps to the algorithm itself",

@@ -1,4 +1,5 @@
 import io
+import numbers
 import pathlib
 import warnings
 from collections import defaultdict
@@ -37,9 +38,19 @@ from sb3_dfp.dfp.policies import (
 SelfDFP = TypeVar("SelfDFP", bound="DFP")
 
 
+# YAML 1.1 reads 1e-4 (no dot) as a string; the zoo's files write !!float 1e-4
+_YAML_FLOATS = "in YAML write 1.0e-4 or !!float 1e-4"
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, numbers.Real)
+
+
 def _check_fraction(name: str, value: float, allow_zero: bool = True) -> None:
+    interval = "[0, 1]" if allow_zero else "(0, 1]"
+    if not _is_number(value):
+        raise ValueError(f"{name} must be a number in {interval}, got {value!r}: {_YAML_FLOATS}.")
     if not (0.0 <= value <= 1.0) or (value == 0.0 and not allow_zero):
-        interval = "[0, 1]" if allow_zero else "(0, 1]"
         raise ValueError(f"{name} must be in {interval}, got {value}.")
 
 
@@ -142,12 +153,8 @@ class DFP(OffPolicyAlgorithm):
             )
         if batch_size < 1 or buffer_size < 1:
             raise ValueError(f"batch_size and buffer_size must be positive, got {batch_size} and {buffer_size}.")
-        if not callable(learning_rate) and not (isinstance(learning_rate, (int, float)) and learning_rate > 0):
-            # YAML 1.1 reads 1e-4 (no dot) as a string: the zoo's files write !!float 1e-4
-            raise ValueError(
-                f"learning_rate must be a positive number or a schedule, got {learning_rate!r}: "
-                "in YAML write 1.0e-4 or !!float 1e-4."
-            )
+        if not callable(learning_rate) and not (_is_number(learning_rate) and learning_rate > 0):
+            raise ValueError(f"learning_rate must be a positive number or a schedule, got {learning_rate!r}: {_YAML_FLOATS}.")
         _check_fraction("lr_decay_factor", lr_decay_factor, allow_zero=False)
         _check_fraction("lr_decay_fraction", lr_decay_fraction)
         for name, value in (
