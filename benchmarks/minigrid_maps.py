@@ -2,8 +2,11 @@
 The thesis' MiniGrid experiments with the shipped hyperparameters (``hyperparams/*.yml``):
 
 - ``small``: greedy green goals per 100-step episode every ``--eval-every`` steps (optimum 20);
-- ``medium``: one goal-agnostic model per seed, evaluated with the goals [1, 0], [0, 1], [1, 1]
-  and [1, -1] (green and blue goals per episode: does it follow the goal?);
+- ``small``: also the final evaluation and whether every evaluation after the first optimum stays >= 19;
+- ``medium``: one goal-agnostic model per seed (``goal_space="pos-neg"``, the shipped entry),
+  evaluated with the goals [1, 0], [0, 1], [1, 1], [1, -1] and [-1, 1] (green and blue goals per
+  episode: does it follow the goal?); ``--train-goal 1 0`` trains with that fixed goal instead,
+  the reference of the DFP paper's claim that goal-agnostic training loses little;
 - ``large``: whether training ever reaches the blue goal (the hard-exploration test), and the
   green and blue goals per episode of the greedy policy at the end.
 
@@ -25,7 +28,20 @@ from stable_baselines3.common.evaluation import evaluate_policy
 
 ENV_IDS = {"small": "MiniGridDFP-Small-v0", "medium": "MiniGridDFP-Medium-v0", "large": "MiniGridDFP-Large-v0"}
 # The goals asked for at test time, [green, blue] weights
-TEST_GOALS = {"medium": [[1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, -1.0]], "large": [[0.0, 1.0], [1.0, 1.0]]}
+TEST_GOALS = {
+    "medium": [[1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, -1.0], [-1.0, 1.0]],
+    "large": [[0.0, 1.0], [1.0, 1.0]],
+}
+# The small map's optimum (green goals per 100-step episode), and what counts as keeping it
+SMALL_MAP_OPTIMUM, SMALL_MAP_KEPT = 20, 19
+
+
+def first_optimum_and_kept(green_goals: np.ndarray) -> tuple[int | None, bool]:
+    """The index of the first evaluation at the small map's optimum, and whether every later one stays >= 19."""
+    optimal = np.flatnonzero(green_goals >= SMALL_MAP_OPTIMUM)
+    if not len(optimal):
+        return None, False
+    return int(optimal[0]), bool((green_goals[optimal[0] :] >= SMALL_MAP_KEPT).all())
 
 
 class GoalsReachedLog(BaseCallback):
@@ -63,7 +79,8 @@ def goals_per_episode(
 def run(map_name: str, algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     env_id = ENV_IDS[map_name]
     entry = load_entry(algo, env_id, args.hyperparams)
-    model = make_model(algo, entry, make_env(entry, env_id, seed), seed)
+    train_goal = {} if args.train_goal is None else dict(goal=args.train_goal, goal_space=None)
+    model = make_model(algo, entry, make_env(entry, env_id, seed, **train_goal), seed)
     goals_log = GoalsReachedLog()
     log_path = args.log_folder / map_name / algo / f"seed_{seed}"
     callback: BaseCallback = goals_log
@@ -73,11 +90,19 @@ def run(map_name: str, algo: str, seed: int, args: argparse.Namespace) -> dict[s
         callback = EvalCallback(eval_env, n_eval_episodes=1, eval_freq=args.eval_every, log_path=str(log_path), verbose=0)
     steps = args.steps or int(entry["n_timesteps"])
     model.learn(steps, callback=callback)
+    model.save(log_path / "model")  # for pictures and predictions (python -m sb3_dfp.visualize)
     result: dict[str, Any] = {"map": map_name, "algo": algo, "seed": seed, "steps": steps}
+    if args.train_goal is not None:
+        result["train_goal"] = args.train_goal
     if map_name == "small":
         evaluations = np.load(log_path / "evaluations.npz")
+        green_goals = evaluations["results"].mean(axis=1)
+        first_optimum, kept = first_optimum_and_kept(green_goals)
         result["eval_steps"] = evaluations["timesteps"].tolist()
-        result["eval_green_goals"] = evaluations["results"].mean(axis=1).tolist()
+        result["eval_green_goals"] = green_goals.tolist()
+        result["first_optimum_step"] = None if first_optimum is None else int(evaluations["timesteps"][first_optimum])
+        result["kept_after_optimum"] = kept
+        result["final_green_goals"] = float(green_goals[-1])
     else:
         result["training_goals"] = goals_log.goals_reached.tolist()
         result["first_blue_step"] = goals_log.first_blue_step
@@ -94,6 +119,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=None, help="training steps (default: the entry's n_timesteps)")
     parser.add_argument("--eval-every", type=int, default=5_000, help="small map: steps between evaluations")
     parser.add_argument("--eval-episodes", type=int, default=20, help="medium and large maps: test episodes per goal")
+    parser.add_argument("--train-goal", type=float, nargs="+", default=None, help="train with this fixed goal")
     parser.add_argument("--log-folder", type=Path, default=Path("benchmark_logs"))
     add_run_arguments(parser, default_seeds=[0, 1, 2, 3, 4])
     args = parser.parse_args()

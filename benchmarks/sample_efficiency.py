@@ -1,6 +1,8 @@
 """
 Sample efficiency on MountainCar-v0: env steps until the greedy policy's mean reward over
-``--eval-episodes`` episodes reaches -110 (the thesis' "solved"), for several seeds.
+``--eval-episodes`` episodes first reaches -110 (the thesis' "solved"), for several seeds, and
+whether it stays solved: every run trains for its whole budget, and reports the final policy's
+mean reward and the fraction of the evaluations after the first solve that are still >= -110.
 
 Each algorithm runs with its shipped hyperparameters and budget (``n_timesteps``): DFP and
 EnsembleDFP from this project's ``hyperparams/*.yml``, DQN and QR-DQN from the RL Zoo's tuned
@@ -18,7 +20,7 @@ from typing import Any
 import numpy as np
 import torch as th
 from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, report
-from stable_baselines3.common.callbacks import EvalCallback, StopTrainingOnRewardThreshold
+from stable_baselines3.common.callbacks import EvalCallback
 
 ENV_ID = "MountainCar-v0"
 SOLVED = -110.0
@@ -28,6 +30,13 @@ def first_solved(evaluations: Any) -> int | None:
     """Index of the first evaluation whose mean reward reaches -110 in an EvalCallback file, or None."""
     solved = np.flatnonzero(evaluations["results"].mean(axis=1) >= SOLVED)
     return int(solved[0]) if len(solved) else None
+
+
+def stayed_solved(evaluations: Any) -> float | None:
+    """Fraction of the evaluations after the first solve that are still >= -110 (None: no solve, or none after it)."""
+    first = first_solved(evaluations)
+    later = evaluations["results"].mean(axis=1)[first + 1 :] if first is not None else []
+    return round(float(np.mean(np.asarray(later) >= SOLVED)), 3) if len(later) else None
 
 
 def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
@@ -40,12 +49,12 @@ def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> dict[str, 
         n_eval_episodes=args.eval_episodes,
         eval_freq=args.eval_every,
         log_path=str(log_path),
-        callback_on_new_best=StopTrainingOnRewardThreshold(SOLVED, verbose=0),
         verbose=0,
     )
     # The entry's budget sets the schedules (exploration, learning-rate decay), as in the zoo
     budget = args.max_steps or int(entry["n_timesteps"])
     model.learn(budget, callback=evaluation)
+    model.save(log_path / "model")  # the final policy, for pictures and diagnoses
     results = np.load(log_path / "evaluations.npz")
     solved = first_solved(results)
     return {
@@ -53,6 +62,9 @@ def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> dict[str, 
         "seed": seed,
         "solved_at": None if solved is None else int(results["timesteps"][solved]),
         "best_mean_reward": round(float(results["results"].mean(axis=1).max()), 1),
+        "final_mean_reward": round(float(results["results"][-1].mean()), 1),
+        "final_at": int(results["timesteps"][-1]),
+        "stayed_solved": stayed_solved(results),
         "budget": int(budget),
     }
 
@@ -69,12 +81,16 @@ def main() -> None:
     th.set_num_threads(1)
 
     for algo in args.algo:
-        steps = []
+        steps, final_solved = [], 0
         for seed in args.seeds:
             result = steps_to_solve(algo, seed, args)
             report(result, args.out)
             steps.append(np.inf if result["solved_at"] is None else result["solved_at"])
-        print(f"{algo}: {np.isfinite(steps).sum()}/{len(steps)} seeds solve, median {np.median(steps):.0f} steps")
+            final_solved += result["final_mean_reward"] >= SOLVED
+        print(
+            f"{algo}: {np.isfinite(steps).sum()}/{len(steps)} seeds ever solve (median first solve {np.median(steps):.0f} "
+            f"steps), {final_solved}/{len(steps)} solved at the end"
+        )
 
 
 if __name__ == "__main__":

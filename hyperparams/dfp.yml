@@ -11,6 +11,8 @@ MountainCar-v0:
   # [position, velocity, energy, return], goal [0, 0, 1, 1]
   env_wrapper: sb3_dfp.envs.MountainCarEnergyMeasurements
   measurement_scales: [0.5, 0.05, 0.0005, 10.0]
+  # The measurements are the state here (no perception input): read at these scales, as tuned
+  measurement_input_scales: [0.5, 0.05, 0.0005, 10.0]
   learning_rate: !!float 1e-4
   batch_size: 256
   buffer_size: 50000
@@ -31,19 +33,23 @@ CartPole-v1:
   exploration_fraction: 0.2
   exploration_final_eps: 0.05
 
-# The thesis' maps: measurements [green, blue] goals reached. Scaled, the counters stay
-# well-sized inputs as a good policy reaches 20 (small map, seed 0: the optimal 20 goals per
-# episode from 15k to 25k steps, against 15k to 20k unscaled)
+# The thesis' maps: measurements [green, blue] goals reached (the counters are read as inputs
+# at DFP's default input scale, 100, so a count of 20 is no input the network has not seen)
 MiniGridDFP-Small-v0:
   n_timesteps: !!float 3e4
   policy: 'MlpPolicy'
   learning_starts: 1000
   measurement_scales: [5.0, 5.0]
 
+# Goal following (docs/dfp.md): at this budget the thesis' learning rate is too slow, and the
+# uniform coefficients and a low final epsilon keep the greedy policy from dithering between goals
 MiniGridDFP-Medium-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   measurement_scales: [5.0, 5.0]
+  learning_rate: !!float 1e-3
+  temporal_coefficients: 'uniform'
+  exploration_final_eps: 0.05
   # Goal-agnostic training: any goal works at test time
   env_kwargs:
     goal_space: pos-neg

@@ -12,6 +12,7 @@ MountainCar-v0:
   # [position, velocity, energy, return], goal [0, 0, 1, 1]
   env_wrapper: sb3_dfp.envs.MountainCarEnergyMeasurements
   measurement_scales: [0.5, 0.05, 0.0005, 10.0]
+  measurement_input_scales: [0.5, 0.05, 0.0005, 10.0]
   learning_rate: !!float 1e-4
   batch_size: 256
   buffer_size: 50000

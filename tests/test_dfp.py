@@ -3,7 +3,6 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch as th
-from corridor import TwoGoalCorridor, corridor_measurements
 from gymnasium import spaces
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
@@ -13,6 +12,7 @@ from sb3_dfp import DFP, MeasurementWrapper
 from sb3_dfp.common.utils import StepSchedule
 from sb3_dfp.dfp.policies import goal_objective
 from sb3_dfp.envs import MountainCarMeasurements
+from sb3_dfp.envs.corridor import TwoGoalCorridor, corridor_measurements
 
 SMALL_NET = dict(perception_arch=[16], measurement_arch=[16], goal_arch=[16], stream_arch=[32])
 
@@ -115,6 +115,21 @@ def test_predict_future_undoes_target_scaling():
     obs, _ = corridor_env().reset(seed=0)
     scaled = model.policy(model.policy.obs_to_tensor(obs)[0]).detach().numpy()[0]
     np.testing.assert_allclose(model.predict_future(obs), scaled * np.array([2.0, 4.0, 10.0]), rtol=1e-5)
+
+
+def test_measurement_inputs_have_their_own_scales():
+    """The measurement module reads m / measurement_input_scales (default 100, the DFP paper's), not the targets' scales."""
+    obs = {key: th.as_tensor(value) for key, value in random_observations(4).items()}
+    for input_scales, expected in ((None, [100.0] * 3), ([1.0, 2.0, 50.0], [1.0, 2.0, 50.0])):
+        model = small_model(measurement_scales=[2.0, 4.0, 10.0], measurement_input_scales=input_scales)
+        policy = model.policy
+        joint = policy._joint(obs)
+        measurement_part = joint[:, -2 * SMALL_NET["goal_arch"][0] : -SMALL_NET["goal_arch"][0]]
+        reference = policy.measurement_net(obs["measurements"] / th.tensor(expected))
+        th.testing.assert_close(measurement_part, reference)
+        assert policy.measurement_input_scales == expected
+    # Saved and loaded with the model
+    assert model.policy._get_constructor_parameters()["measurement_input_scales"] == [1.0, 2.0, 50.0]
 
 
 def test_step_learning_rate_is_logged_and_decays(tmp_path):
@@ -231,6 +246,10 @@ class NaNMeasurement(gym.Wrapper):
         (lambda: DFP("MlpPolicy", corridor_env(), future_steps=(1, 4, 2)), "strictly increasing"),
         (lambda: DFP("MlpPolicy", corridor_env(), future_steps=(0, 1)), "positive integers"),
         (lambda: DFP("MlpPolicy", corridor_env(), measurement_scales=[1.0]), "measurement_scales"),
+        (lambda: DFP("MlpPolicy", corridor_env(), measurement_input_scales=[1.0, 0.0, 1.0]), "measurement_input_scales"),
+        (lambda: DFP("MlpPolicy", corridor_env(), measurement_input_scales=[1.0, np.inf, 1.0]), "finite positive"),
+        (lambda: DFP("MlpPolicy", corridor_env(), measurement_scales=[1.0, np.nan, 1.0]), "finite positive"),
+        (lambda: DFP("MlpPolicy", corridor_env(), measurement_scales="123"), "finite positive"),
         (lambda: DFP("MlpPolicy", corridor_env(), exploration_final_eps=1.5), "exploration_final_eps"),
         (lambda: DFP("MlpPolicy", corridor_env(), learning_rate="1e-4"), "learning_rate must be a positive number"),
         (lambda: DFP("MlpPolicy", corridor_env(), learning_rate=0.0), "learning_rate must be a positive number"),
@@ -267,40 +286,39 @@ def _goal_mismatch_env() -> gym.Env:
 
 @pytest.mark.slow
 def test_learns_two_goals_and_follows_a_goal_switched_at_test_time():
-    env = make_vec_env(corridor_env, n_envs=2, seed=0, env_kwargs=dict(goal_space="pos-neg"))
+    # The corridor of the goal-following issue: 4 steps from the middle to either end, 60 steps,
+    # so 15 goals of one colour at best; the counters grow all episode, past what early training sees
+    def make_env(**kwargs) -> gym.Env:
+        corridor = TwoGoalCorridor(length=9, max_steps=60)
+        return MeasurementWrapper(corridor, corridor_measurements, n_measurements=3, **kwargs)
+
     model = DFP(
         "MlpPolicy",
-        env,
+        make_vec_env(make_env, n_envs=2, seed=0, env_kwargs=dict(goal_space="pos-neg")),
         learning_rate=1e-3,
         learning_starts=500,
         train_freq=1,
         exploration_fraction=0.3,
-        future_steps=(1, 2, 4, 8),
-        temporal_coefficients=(0.0, 0.5, 0.5, 1.0),
-        # The step counter reaches -30: scaled, it stays a well-sized network input
         measurement_scales=(1.0, 1.0, 10.0),
         seed=0,
     )
-    model.learn(8000)
+    model.learn(12_000)
 
-    test_env = make_vec_env(corridor_env, n_envs=1, seed=1)
-    counts = {}
-    for goal in ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]):
+    test_env = make_vec_env(make_env, n_envs=1, seed=1)
+    for goal, asked in (([1.0, 0.0, 0.0], 0), ([0.0, 1.0, 0.0], 1), ([1.0, -1.0, 0.0], 0), ([-1.0, 1.0, 0.0], 1)):
         test_env.env_method("set_goal", goal)
-        obs = test_env.reset()
-        done = False
+        obs, done = test_env.reset(), False
         while not done:
             action, _ = model.predict(obs, deterministic=True)
             obs, _, dones, infos = test_env.step(action)
             done = dones[0]
-        counts[goal.index(1.0)] = infos[0]["terminal_observation"]["measurements"][:2]
-    # 30 steps, 3 steps to a goal and back to the middle: the best is 10 goals of one colour
-    green_goal, blue_goal = counts[0], counts[1]
-    assert green_goal[0] >= 8 and green_goal[1] == 0
-    assert blue_goal[1] >= 8 and blue_goal[0] == 0
+        goals_reached = infos[0]["terminal_observation"]["measurements"][:2]
+        # The asked colour to the end of the episode (no self-loop once the counter is high), never the other
+        assert goals_reached[asked] >= 14, (goal, goals_reached)
+        assert goals_reached[1 - asked] == 0, (goal, goals_reached)
     # The step counter only decreases: linear outputs predict its negative change
     obs = test_env.reset()
-    np.testing.assert_allclose(model.predict_future(obs)[0, :, :, 2], -np.array([[1, 2, 4, 8]] * 3), atol=0.5)
+    np.testing.assert_allclose(model.predict_future(obs)[0, :, :4, 2], -np.array([[1, 2, 4, 8]] * 3), atol=0.5)
 
 
 @pytest.mark.parametrize("n_members", [1, 3])

@@ -82,8 +82,12 @@ class DFP(OffPolicyAlgorithm):
     :param future_steps: The offsets ``k`` (in steps) at which the changes ``m[t + k] - m[t]`` are predicted
     :param temporal_coefficients: The weight of each offset in the objective (zero for auxiliary
         offsets, which are still trained), or a preset name: "thesis", "last" or "uniform"
-    :param measurement_scales: Per-measurement scales: the targets (and the measurement inputs)
-        are divided by them before the loss; the goal weights act on the scaled predictions
+    :param measurement_scales: Per-measurement scales of the changes: the targets are divided by
+        them before the loss; the goal weights act on the scaled predictions
+    :param measurement_input_scales: Per-measurement scales of the levels: the measurement module
+        reads the measurements divided by them (default: 100, the DFP paper's input normalisation,
+        which keeps counters that grow all episode small inputs; give the measurements' own
+        ranges where they are the state, as in MountainCar)
     :param min_horizon: Minimum number of remaining steps in its episode for a transition to be sampled
     :param lr_decay_factor: Factor applied once to a float learning rate (1 for a constant one)
     :param lr_decay_fraction: Fraction of the training after which the learning rate decays
@@ -127,6 +131,7 @@ class DFP(OffPolicyAlgorithm):
         future_steps: Sequence[int] = DEFAULT_FUTURE_STEPS,
         temporal_coefficients: Sequence[float] | str = DEFAULT_TEMPORAL_COEFFICIENTS,
         measurement_scales: Sequence[float] | None = None,
+        measurement_input_scales: Sequence[float] | None = None,
         min_horizon: int = 1,
         lr_decay_factor: float = 0.2,
         lr_decay_fraction: float = 0.5,
@@ -191,7 +196,9 @@ class DFP(OffPolicyAlgorithm):
             support_multi_env=True,
         )
         self.temporal_coefficients = tuple(float(c) for c in temporal_coefficients)
-        self.measurement_scales = None if measurement_scales is None else tuple(float(s) for s in measurement_scales)
+        # Checked by the policy (one value per measurement, finite and positive)
+        self.measurement_scales = None if measurement_scales is None else tuple(measurement_scales)
+        self.measurement_input_scales = None if measurement_input_scales is None else tuple(measurement_input_scales)
         self.min_horizon = min_horizon
         self.lr_decay_factor = lr_decay_factor
         self.lr_decay_fraction = lr_decay_fraction
@@ -212,6 +219,7 @@ class DFP(OffPolicyAlgorithm):
             n_future_steps=len(self.future_steps),
             temporal_coefficients=self.temporal_coefficients,
             measurement_scales=self.measurement_scales,
+            measurement_input_scales=self.measurement_input_scales,
         )
 
         if _init_setup_model:

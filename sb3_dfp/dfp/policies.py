@@ -1,6 +1,8 @@
+import numbers
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
+import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
@@ -13,6 +15,10 @@ from sb3_dfp.common.buffers import GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY, 
 from sb3_dfp.common.torch_layers import DFPCnn, DFPLeakyReLU, PredictionStreams
 
 DEFAULT_TEMPORAL_COEFFICIENTS = (0.0, 0.0, 0.0, 0.5, 0.5, 1.0)
+# The DFP paper feeds the measurements as x / 100 (apart from the targets' scales): a counter
+# that grows all episode stays a small input, so its levels never seen early in training do not
+# sway the action choice (they did, measured in docs/dfp.md, "Goal following")
+DEFAULT_MEASUREMENT_INPUT_SCALE = 100.0
 TEMPORAL_PRESETS = ("thesis", "last", "uniform")
 
 
@@ -63,8 +69,10 @@ class DFPPolicy(BasePolicy):
     :param lr_schedule: Learning rate schedule (could be constant)
     :param n_future_steps: number of prediction offsets
     :param temporal_coefficients: weight of each offset in the objective
-    :param measurement_scales: the measurements (as inputs) and their changes (as targets) are
-        divided by these per-measurement scales; the goal weights act on the scaled predictions
+    :param measurement_scales: the measurements' changes (the targets) are divided by these
+        per-measurement scales; the goal weights act on the scaled predictions
+    :param measurement_input_scales: the measurement module reads the measurements divided by these
+        per-measurement scales (default: 100 for every measurement, the DFP paper's input normalisation)
     :param perception_arch: layer sizes of the perception MLP, after the features extractor
     :param measurement_arch: layer sizes of the measurement module
     :param goal_arch: layer sizes of the goal module (its input is ``temporal_coefficients (x) goal``)
@@ -87,6 +95,7 @@ class DFPPolicy(BasePolicy):
     # Buffers holding the constructor's temporal coefficients and measurement scales
     temporal: th.Tensor
     scales: th.Tensor
+    input_scales: th.Tensor
 
     def __init__(
         self,
@@ -96,6 +105,7 @@ class DFPPolicy(BasePolicy):
         n_future_steps: int = len(DEFAULT_TEMPORAL_COEFFICIENTS),
         temporal_coefficients: Sequence[float] = DEFAULT_TEMPORAL_COEFFICIENTS,
         measurement_scales: Sequence[float] | None = None,
+        measurement_input_scales: Sequence[float] | None = None,
         perception_arch: list[int] | None = None,
         measurement_arch: list[int] | None = None,
         goal_arch: list[int] | None = None,
@@ -127,16 +137,12 @@ class DFPPolicy(BasePolicy):
                 f"temporal_coefficients has {len(temporal_coefficients)} entries but there are {n_future_steps} "
                 "future steps: give one coefficient per future step."
             )
-        if measurement_scales is None:
-            measurement_scales = [1.0] * self.n_measurements
-        if len(measurement_scales) != self.n_measurements or min(measurement_scales) <= 0:
-            raise ValueError(
-                f"measurement_scales must hold {self.n_measurements} positive values (one per measurement), "
-                f"got {list(measurement_scales)}."
-            )
         self.n_future_steps = n_future_steps
         self.temporal_coefficients = [float(c) for c in temporal_coefficients]
-        self.measurement_scales = [float(s) for s in measurement_scales]
+        self.measurement_scales = self._check_scales("measurement_scales", measurement_scales, 1.0)
+        self.measurement_input_scales = self._check_scales(
+            "measurement_input_scales", measurement_input_scales, DEFAULT_MEASUREMENT_INPUT_SCALE
+        )
         self.perception_keys = [key for key in observation_space.spaces if key not in (MEASUREMENTS_KEY, GOAL_KEY)]
         if perception_arch is None:
             perception_arch = [] if features_extractor_class is DFPCnn else [128, 128]
@@ -146,6 +152,17 @@ class DFPPolicy(BasePolicy):
         self.stream_arch = [512] if stream_arch is None else stream_arch
         self.activation_fn = activation_fn
         self._build(lr_schedule)
+
+    def _check_scales(self, name: str, scales: Sequence[float] | None, default: float) -> list[float]:
+        if scales is None:
+            return [default] * self.n_measurements
+        numbers_given = not isinstance(scales, str) and all(isinstance(scale, numbers.Real) for scale in scales)
+        values = np.asarray(scales, dtype=np.float64) if numbers_given else np.array([np.nan])
+        if values.shape != (self.n_measurements,) or not (np.isfinite(values) & (values > 0)).all():
+            raise ValueError(
+                f"{name} must hold {self.n_measurements} finite positive numbers (one per measurement), got {scales!r}."
+            )
+        return values.tolist()
 
     def _perception_space(self) -> spaces.Space:
         if issubclass(self.features_extractor_class, CombinedExtractor):
@@ -181,6 +198,7 @@ class DFPPolicy(BasePolicy):
         # Constructor arguments, not weights: kept out of the state dict
         self.register_buffer("temporal", th.tensor(self.temporal_coefficients), persistent=False)
         self.register_buffer("scales", th.tensor(self.measurement_scales), persistent=False)
+        self.register_buffer("input_scales", th.tensor(self.measurement_input_scales), persistent=False)
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
 
     def _joint(self, obs: PyTorchObs) -> th.Tensor:
@@ -195,7 +213,7 @@ class DFPPolicy(BasePolicy):
             else:
                 perception_obs = obs[OBSERVATION_KEY]
             inputs.append(self.perception_net(self.features_extractor(perception_obs)))
-        inputs.append(self.measurement_net(obs[MEASUREMENTS_KEY] / self.scales))
+        inputs.append(self.measurement_net(obs[MEASUREMENTS_KEY] / self.input_scales))
         inputs.append(self.goal_net((self.temporal[:, None] * obs[GOAL_KEY][:, None, :]).flatten(1)))
         return th.cat(inputs, dim=1)
 
@@ -238,6 +256,7 @@ class DFPPolicy(BasePolicy):
                 n_future_steps=self.n_future_steps,
                 temporal_coefficients=self.temporal_coefficients,
                 measurement_scales=self.measurement_scales,
+                measurement_input_scales=self.measurement_input_scales,
                 perception_arch=self.perception_arch,
                 measurement_arch=self.measurement_arch,
                 goal_arch=self.goal_arch,

@@ -1,4 +1,4 @@
-"""A tiny two-goal task for the learning tests: a corridor with a green end and a blue end."""
+"""A tiny two-goal task for tests and diagnoses: a corridor with a green end and a blue end."""
 
 from typing import Any
 
@@ -14,8 +14,13 @@ class TwoGoalCorridor(gym.Env):
     Cells 0..length-1; the agent starts in the middle. Reaching cell 0 counts a green goal,
     reaching the last cell a blue goal; either puts the agent back in the middle (the episode goes on).
 
-    Measurements: [green goals, blue goals, minus the steps taken] (the last one only decreases,
-    so a network that cannot output negative changes cannot predict it).
+    Actions: 0 left, 1 stay, 2 right. Measurements (for :class:`~sb3_dfp.MeasurementWrapper`):
+    :func:`goal_counts`, [green goals, blue goals], or :func:`corridor_measurements`, which adds
+    minus the steps taken (it only decreases, so a network that cannot output negative changes
+    cannot predict it).
+
+    :param length: number of cells (the agent starts at ``length // 2``)
+    :param max_steps: episode length (a time-limit truncation)
     """
 
     def __init__(self, length: int = 7, max_steps: int = 30):
@@ -40,5 +45,11 @@ class TwoGoalCorridor(gym.Env):
         return self.position, 0.0, False, self.steps >= self.max_steps, self._info()
 
 
+def goal_counts(observation: Any, reward: float, info: dict[str, Any]) -> np.ndarray:
+    """[green goals, blue goals] reached so far."""
+    return info["counts"].astype(np.float32)
+
+
 def corridor_measurements(observation: Any, reward: float, info: dict[str, Any]) -> np.ndarray:
+    """[green goals, blue goals, minus the steps taken]."""
     return np.array([info["counts"][0], info["counts"][1], -info["steps"]], dtype=np.float32)

@@ -1,0 +1,72 @@
+"""
+The goal-following table of the medium map, from the JSON lines of ``minigrid_maps.py medium``
+(goal-agnostic models, and the fixed-goal reference trained with ``--train-goal 1 0``), with the
+issue's targets checked per seed::
+
+    python benchmarks/goal_following_table.py docs/results/goal_following.jsonl
+
+Targets, per seed: for [1, 0] and [0, 1] the asked colour at least 4x the other; for [1, -1] green
+at least 80% of what [1, 0] collects, with blue <= 0.5 per episode; [1, 1] at least as many goals
+in total as the better single goal; and, over the seeds, the sampled-goal model with [1, 0]
+reaching at least 90% of the fixed-goal model's green count.
+"""
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+GOALS = ["[1.0, 0.0]", "[0.0, 1.0]", "[1.0, 1.0]", "[1.0, -1.0]", "[-1.0, 1.0]"]
+
+
+def seed_targets(test_goals: dict[str, list[float]]) -> dict[str, bool]:
+    """The per-seed targets, from one model's [green, blue] goals per episode for each test goal."""
+    green_goal, blue_goal, both, green_not_blue = (test_goals[goal] for goal in GOALS[:4])
+    return {
+        "[1,0] green >= 4x blue": green_goal[0] >= 4 * green_goal[1],
+        "[0,1] blue >= 4x green": blue_goal[1] >= 4 * blue_goal[0],
+        "[1,-1] green >= 80% of [1,0], blue <= 0.5": green_not_blue[0] >= 0.8 * green_goal[0] and green_not_blue[1] <= 0.5,
+        "[1,1] total >= best single": sum(both) >= max(green_goal[0], blue_goal[1]),
+    }
+
+
+def table(results: list[dict[str, Any]]) -> str:
+    sampled = [result for result in results if "train_goal" not in result]
+    fixed = [result for result in results if "train_goal" in result]
+    lines = [
+        "| model | seed | " + " | ".join(f"goal {goal}: green / blue" for goal in GOALS) + " | targets met |",
+        "|---" * (len(GOALS) + 3) + "|",
+    ]
+    for result in sampled + fixed:
+        test_goals = result["test_goals"]
+        cells = [" / ".join(f"{value:.2f}" for value in test_goals[goal]) if goal in test_goals else "" for goal in GOALS]
+        met = seed_targets(test_goals) if result in sampled else {}
+        name = "sampled goals" if result in sampled else f"fixed goal {result['train_goal']}"
+        lines.append(f"| {name} | {result['seed']} | " + " | ".join(cells) + f" | {sum(met.values())}/{len(met)} |")
+    lines.append("")
+    for target in seed_targets(sampled[0]["test_goals"]):
+        n_met = sum(seed_targets(result["test_goals"])[target] for result in sampled)
+        lines.append(f"- {target}: {n_met} of {len(sampled)} seeds")
+    if fixed:
+        sampled_green = np.mean([result["test_goals"][GOALS[0]][0] for result in sampled])
+        fixed_green = np.mean([result["test_goals"][GOALS[0]][0] for result in fixed])
+        lines.append(
+            f"- [1,0] green, sampled-goal models {sampled_green:.2f} against fixed-goal {fixed_green:.2f} "
+            f"({sampled_green / fixed_green:.0%}; target >= 90%)"
+        )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("results", type=Path, help="JSON lines of minigrid_maps.py medium")
+    args = parser.parse_args()
+    with open(args.results) as file:
+        results = [json.loads(line) for line in file if line.strip()]
+    print(table(results))
+
+
+if __name__ == "__main__":
+    main()
