@@ -28,7 +28,7 @@ class TwoGoalCorridor(gym.Env):
         self.observation_space = spaces.Discrete(length)
         self.action_space = spaces.Discrete(3)
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[int, dict[str, Any]]:
         super().reset(seed=seed)
         self.position, self.steps, self.counts = self.length // 2, 0, np.zeros(2)
         return self.position, self._info()
@@ -36,7 +36,7 @@ class TwoGoalCorridor(gym.Env):
     def _info(self) -> dict[str, Any]:
         return {"counts": self.counts.copy(), "steps": self.steps}
 
-    def step(self, action: int):
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, Any]]:
         self.position = int(np.clip(self.position + int(action) - 1, 0, self.length - 1))
         self.steps += 1
         if self.position in (0, self.length - 1):
