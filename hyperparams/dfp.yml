@@ -23,23 +23,30 @@ MountainCar-v0:
   temporal_coefficients: 'uniform'
   policy_kwargs: "dict(perception_arch=[256, 256], measurement_arch=[128, 128], goal_arch=[128, 128], stream_arch=[1024])"
 
-# The cumulative reward is the one measurement (goal [1])
+# The cumulative reward is the one measurement (goal [1]); read at / 10 as before the separate
+# input scales (greedy return over 3 seeds: 500, 500, 307 against 307, 500, 276 at / 100)
 CartPole-v1:
   n_timesteps: !!float 5e4
   policy: 'MlpPolicy'
   env_wrapper: sb3_dfp.MeasurementWrapper
   measurement_scales: [10.0]
+  measurement_input_scales: [10.0]
   learning_rate: !!float 1e-3
   exploration_fraction: 0.2
   exploration_final_eps: 0.05
 
 # The thesis' maps: measurements [green, blue] goals reached (the counters are read as inputs
 # at DFP's default input scale, 100, so a count of 20 is no input the network has not seen)
+# As for the medium map: with the thesis' rate and coefficients 2 of 5 seeds settled on a 14-goal
+# path for good (docs/dfp.md)
 MiniGridDFP-Small-v0:
   n_timesteps: !!float 3e4
   policy: 'MlpPolicy'
   learning_starts: 1000
   measurement_scales: [5.0, 5.0]
+  learning_rate: !!float 1e-3
+  temporal_coefficients: 'uniform'
+  exploration_final_eps: 0.05
 
 # Goal following (docs/dfp.md): at this budget the thesis' learning rate is too slow, and the
 # uniform coefficients and a low final epsilon keep the greedy policy from dithering between goals

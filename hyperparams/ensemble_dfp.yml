@@ -29,6 +29,8 @@ CartPole-v1:
   policy: 'MlpPolicy'
   env_wrapper: sb3_dfp.MeasurementWrapper
   measurement_scales: [10.0]
+  # as DFP's entry: the return read at / 10
+  measurement_input_scales: [10.0]
   learning_rate: !!float 1e-3
   exploration_fraction: 0.2
   exploration_final_eps: 0.05
