@@ -42,9 +42,12 @@ def table(results: list[dict[str, Any]]) -> str:
     for result in sampled + fixed:
         test_goals = result["test_goals"]
         cells = [" / ".join(f"{value:.2f}" for value in test_goals[goal]) if goal in test_goals else "" for goal in GOALS]
-        met = seed_targets(test_goals) if result in sampled else {}
-        name = "sampled goals" if result in sampled else f"fixed goal {result['train_goal']}"
-        lines.append(f"| {name} | {result['seed']} | " + " | ".join(cells) + f" | {sum(met.values())}/{len(met)} |")
+        if result in sampled:
+            met = seed_targets(test_goals)
+            name, met_cell = "sampled goals", f"{sum(met.values())}/{len(met)}"
+        else:
+            name, met_cell = f"fixed goal {result['train_goal']}", "(reference)"
+        lines.append(f"| {name} | {result['seed']} | " + " | ".join(cells) + f" | {met_cell} |")
     lines.append("")
     for target in seed_targets(sampled[0]["test_goals"]):
         n_met = sum(seed_targets(result["test_goals"])[target] for result in sampled)
