@@ -52,10 +52,13 @@ MiniGridDFP-Medium-v0:
   env_kwargs:
     goal_space: pos-neg
 
+# The counters read at / 5 as before the separate input scales: at / 100 seeds 0 and 1 never
+# found blue in 100k steps (they did at 51k and 75k at / 5; docs/ensemble_dfp.md)
 MiniGridDFP-Large-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   measurement_scales: [5.0, 5.0]
+  measurement_input_scales: [5.0, 5.0]
   env_kwargs:
     goal_space: pos-neg
 
