@@ -15,6 +15,9 @@ For each setting of the measurement inputs and each seed, one model is trained a
   reads it at full size, a count that early training rarely reached flips the action to a self-loop.
 
     python benchmarks/goal_following_diagnosis.py --seeds 0 1 --out docs/results/goal_following_diagnosis.jsonl
+
+``--hyperparams "{temporal_coefficients: uniform}"`` changes DFP's settings (the temporal
+coefficients: docs/dfp.md, "A one-step delay the objective cannot see").
 """
 
 import argparse
@@ -73,11 +76,11 @@ def counter_sweep(model: DFP) -> dict[str, list[Any]]:
     }
 
 
-def run(setting: str, seed: int, steps: int) -> dict[str, Any]:
+def run(setting: str, seed: int, steps: int, overrides: dict[str, Any]) -> dict[str, Any]:
     env = make_vec_env(make_corridor, n_envs=1, seed=seed, env_kwargs=dict(goal_space="pos-neg"))
-    model = DFP("MlpPolicy", env, measurement_input_scales=INPUT_SCALES[setting], seed=seed)
+    model = DFP("MlpPolicy", env, measurement_input_scales=INPUT_SCALES[setting], seed=seed, **overrides)
     model.learn(steps)
-    result: dict[str, Any] = {"setting": setting, "seed": seed, "steps": steps, "goals_reached": {}}
+    result: dict[str, Any] = {"setting": setting, "seed": seed, "steps": steps, "overrides": overrides, "goals_reached": {}}
     for goal in TEST_GOALS:
         reached, actions, last_goal_step = greedy_episode(model, goal)
         result["goals_reached"][str(goal)] = reached
@@ -97,7 +100,7 @@ def main() -> None:
     th.set_num_threads(1)
     for setting in args.settings:
         for seed in args.seeds:
-            report(run(setting, seed, args.steps), args.out)
+            report(run(setting, seed, args.steps, args.hyperparams), args.out)
 
 
 if __name__ == "__main__":

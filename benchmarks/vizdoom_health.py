@@ -18,7 +18,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_dfp.common.buffers import MEASUREMENTS_KEY
+from sb3_dfp.common.contract import MEASUREMENTS_KEY
 
 ENV_ID = "VizdoomDFP-HealthGathering-v1"
 # SB3's DQN with the RL Zoo's Atari settings, learning from 1k steps on (the zoo: 100k) for the budget

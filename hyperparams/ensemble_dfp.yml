@@ -21,7 +21,8 @@ MountainCar-v0:
   exploration_fraction: 0.301
   exploration_final_eps: 0.086
   temporal_coefficients: 'uniform'
-  policy_kwargs: "dict(perception_arch=[256, 256], measurement_arch=[128, 128], goal_arch=[128, 128], stream_arch=[1024])"
+  # (no perception_arch: the measurements are the only input)
+  policy_kwargs: "dict(measurement_arch=[128, 128], goal_arch=[128, 128], stream_arch=[1024])"
 
 # The cumulative reward is the one measurement (goal [1])
 CartPole-v1:

@@ -1,7 +1,7 @@
 import os
 
 from sb3_dfp.common.buffers import MultiHorizonReplayBuffer
-from sb3_dfp.common.wrappers import CumulativeReward, Measure, MeasurementWrapper
+from sb3_dfp.common.wrappers import CumulativeReward, Measure, MeasurementWrapper, VecCumulativeReward, set_goal
 from sb3_dfp.dfp import DFP
 from sb3_dfp.ensemble_dfp import EnsembleDFP, most_uncertain_action
 from sb3_dfp.envs import MountainCarMeasurements  # also registers the MiniGrid and ViZDoom ids
@@ -19,5 +19,7 @@ __all__ = [
     "MeasurementWrapper",
     "MountainCarMeasurements",
     "MultiHorizonReplayBuffer",
+    "VecCumulativeReward",
     "most_uncertain_action",
+    "set_goal",
 ]

@@ -23,7 +23,7 @@ from minigrid.core.world_object import Goal, Lava, Wall
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.save_util import load_from_zip_file
 
-from sb3_dfp.common.buffers import GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY
+from sb3_dfp.common.contract import GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY
 from sb3_dfp.common.wrappers import MeasurementWrapper
 from sb3_dfp.dfp import DFP
 from sb3_dfp.ensemble_dfp import EnsembleDFP

@@ -15,24 +15,32 @@ The explicit route, which needs no startup hook, is the zoo's recipe for outside
 import functools
 import importlib
 import inspect
+import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+from unittest import mock
 
 import optuna
 
+from sb3_dfp.common.contract import TEMPORAL_PRESETS
 from sb3_dfp.dfp import DFP
-from sb3_dfp.dfp.policies import TEMPORAL_PRESETS
 from sb3_dfp.ensemble_dfp import EnsembleDFP
 
 ALGORITHMS: dict[str, type[DFP]] = {"dfp": DFP, "ensemble_dfp": EnsembleDFP}
-# Layer sizes by name, for the samplers (the thesis' are DFP's defaults)
+# Layer sizes by name, for the samplers (the thesis' are DFP's defaults). The perception module
+# keeps its default: many entries have no perception input, where its size would be refused
 NET_ARCHS: dict[str, dict[str, list[int]]] = {
-    "small": dict(perception_arch=[64, 64], measurement_arch=[64, 64], goal_arch=[64, 64], stream_arch=[128]),
+    "small": dict(measurement_arch=[64, 64], goal_arch=[64, 64], stream_arch=[128]),
     "thesis": {},
-    "wide": dict(perception_arch=[256, 256], measurement_arch=[128, 128], goal_arch=[128, 128], stream_arch=[1024]),
+    "wide": dict(measurement_arch=[128, 128], goal_arch=[128, 128], stream_arch=[1024]),
 }
 ZOO_COMMANDS = ("train", "enjoy", "record_video")
+# A distributed study's workers record a heartbeat this often (seconds); a RUNNING trial whose
+# worker stopped beating for twice as long is failed and retried (up to MAX_TRIAL_RETRIES times)
+HEARTBEAT_INTERVAL = int(os.environ.get("SB3_DFP_OPTUNA_HEARTBEAT", "60"))
+MAX_TRIAL_RETRIES = 3
 
 
 def hyperparams_path(algo: str) -> Path:
@@ -94,6 +102,65 @@ def _with_default_config(original_init: Any) -> Any:
     return init
 
 
+def _read_numeric_strings(original_preprocess: Callable[[dict[str, Any]], dict[str, Any]]) -> Any:
+    """
+    Make the zoo read a learning rate written ``1e-4`` in YAML (a string for YAML 1.1, which the
+    zoo would split as a schedule name and die on) as the number it is.
+    """
+
+    @functools.wraps(original_preprocess)
+    def preprocess(hyperparams: dict[str, Any]) -> dict[str, Any]:
+        value = hyperparams.get("learning_rate")
+        if isinstance(value, str):
+            try:
+                hyperparams["learning_rate"] = float(value)
+            except ValueError:
+                pass  # a schedule such as "lin_1e-4": the zoo's own
+        return original_preprocess(hyperparams)
+
+    preprocess.sb3_dfp_numeric_strings = True  # type: ignore[attr-defined]
+    return staticmethod(preprocess)
+
+
+def heartbeat_storage(url: str) -> optuna.storages.RDBStorage:
+    """
+    An RDB storage (PostgreSQL, MySQL, SQLite URL) whose workers record heartbeats, so that the
+    trial of a killed worker is failed and run again instead of staying RUNNING for ever.
+    """
+    return optuna.storages.RDBStorage(
+        url,
+        heartbeat_interval=HEARTBEAT_INTERVAL,
+        grace_period=2 * HEARTBEAT_INTERVAL,
+        failed_trial_callback=optuna.storages.RetryFailedTrialCallback(max_retry=MAX_TRIAL_RETRIES),
+    )
+
+
+def _with_heartbeat(original_optimization: Any) -> Any:
+    """
+    Give ``ExperimentManager.hyperparameters_optimization`` a heartbeat storage for an RDB URL (the zoo
+    passes the URL on as a string), and fail the stale trials before the zoo counts the trials left
+    to run (``--max-total-trials`` counts RUNNING ones).
+    """
+
+    @functools.wraps(original_optimization)
+    def optimization(self: Any) -> None:
+        if self.storage is None or self.storage.endswith(".log"):
+            return original_optimization(self)
+        storage = heartbeat_storage(self.storage)
+        create_study = optuna.create_study
+
+        def create_study_with_heartbeat(*args: Any, **kwargs: Any) -> optuna.Study:
+            study = create_study(*args, **{**kwargs, "storage": storage})
+            optuna.storages.fail_stale_trials(study)
+            return study
+
+        with mock.patch.object(optuna, "create_study", create_study_with_heartbeat):
+            return original_optimization(self)
+
+    optimization.sb3_dfp_heartbeat = True  # type: ignore[attr-defined]
+    return optimization
+
+
 def _act_greedily(command: str) -> None:
     """
     ``enjoy`` and ``record_video`` act greedily for the zoo's own off-policy algorithms (a list
@@ -121,6 +188,10 @@ def register() -> None:
     manager = rl_zoo3.exp_manager.ExperimentManager
     if not getattr(manager.__init__, "sb3_dfp_default_config", False):
         manager.__init__ = _with_default_config(manager.__init__)  # type: ignore[method-assign]
+    if not getattr(manager._preprocess_schedules, "sb3_dfp_numeric_strings", False):
+        manager._preprocess_schedules = _read_numeric_strings(manager._preprocess_schedules)  # type: ignore[method-assign]
+    if not getattr(manager.hyperparameters_optimization, "sb3_dfp_heartbeat", False):
+        manager.hyperparameters_optimization = _with_heartbeat(manager.hyperparameters_optimization)  # type: ignore[method-assign]
     # ``python -m rl_zoo3.<command>``: the module being run
     module = sys.orig_argv[sys.orig_argv.index("-m") + 1] if "-m" in sys.orig_argv[:-1] else ""
     _act_greedily(module.removeprefix("rl_zoo3."))

@@ -7,6 +7,7 @@ import pytest
 from gymnasium import spaces
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from stable_baselines3.common.buffers import DictReplayBuffer
 
 from sb3_dfp import MultiHorizonReplayBuffer
 
@@ -208,9 +209,17 @@ def test_bad_future_steps(future_steps):
 
 
 def test_memory_does_not_grow_with_the_horizons():
+    def stored_bytes(buffer) -> int:
+        """Every array the buffer holds, wherever it keeps it."""
+        total = 0
+        for value in vars(buffer).values():
+            for array in value.values() if isinstance(value, dict) else [value]:
+                total += array.nbytes if isinstance(array, np.ndarray) else 0
+        return total
+
     short = MultiHorizonReplayBuffer(1000, make_space(), spaces.Discrete(2), future_steps=(1,))
     long = MultiHorizonReplayBuffer(1000, make_space(), spaces.Discrete(2), future_steps=tuple(range(1, 65)))
-    nbytes = lambda buffer: sum(a.nbytes for a in [*buffer.observations.values(), *buffer.next_observations.values()])  # noqa: E731
-    assert nbytes(short) == nbytes(long)
-    # Only the measurements of the next observations are kept
+    assert stored_bytes(short) == stored_bytes(long)
+    # Only the measurements of the next observations are kept: less than SB3's own buffer holds
     assert set(long.next_observations) == {"measurements"}
+    assert stored_bytes(long) < stored_bytes(DictReplayBuffer(1000, make_space(), spaces.Discrete(2)))

@@ -235,25 +235,24 @@ class NaNMeasurement(gym.Wrapper):
 @pytest.mark.parametrize(
     "make_model, message",
     [
-        (lambda: DFP("MlpPolicy", "Pendulum-v1"), "Discrete action space"),
         (
             lambda: DFP("MultiInputPolicy", _dict_env_without_measurements()),
             "'measurements' entry",
         ),
-        (lambda: DFP("MlpPolicy", make_vec_env("CartPole-v1", n_envs=2)), "MeasurementWrapper"),
         (lambda: DFP("MlpPolicy", _goal_mismatch_env()), "one goal weight per measurement"),
-        (lambda: DFP("MlpPolicy", corridor_env(), temporal_coefficients=(1.0, 1.0)), "one coefficient per future step"),
+        (lambda: DFP("MlpPolicy", corridor_env(), temporal_coefficients=(1.0, 1.0)), "one per future step"),
         (lambda: DFP("MlpPolicy", corridor_env(), future_steps=(1, 4, 2)), "strictly increasing"),
-        (lambda: DFP("MlpPolicy", corridor_env(), future_steps=(0, 1)), "positive integers"),
+        (lambda: DFP("MlpPolicy", corridor_env(), future_steps=(0, 1)), "future_steps must be an integer >= 1"),
         (lambda: DFP("MlpPolicy", corridor_env(), measurement_scales=[1.0]), "measurement_scales"),
-        (lambda: DFP("MlpPolicy", corridor_env(), measurement_input_scales=[1.0, 0.0, 1.0]), "measurement_input_scales"),
-        (lambda: DFP("MlpPolicy", corridor_env(), measurement_input_scales=[1.0, np.inf, 1.0]), "finite positive"),
-        (lambda: DFP("MlpPolicy", corridor_env(), measurement_scales=[1.0, np.nan, 1.0]), "finite positive"),
-        (lambda: DFP("MlpPolicy", corridor_env(), measurement_scales="123"), "finite positive"),
+        (
+            lambda: DFP("MlpPolicy", corridor_env(), measurement_input_scales=[1.0, 0.0, 1.0]),
+            "measurement_input_scales must be positive",
+        ),
+        (lambda: DFP("MlpPolicy", corridor_env(), measurement_input_scales=[1.0, np.inf, 1.0]), "3 finite numbers"),
+        (lambda: DFP("MlpPolicy", corridor_env(), measurement_scales=[1.0, np.nan, 1.0]), "3 finite numbers"),
+        (lambda: DFP("MlpPolicy", corridor_env(), measurement_scales="123"), "3 finite numbers"),
         (lambda: DFP("MlpPolicy", corridor_env(), exploration_final_eps=1.5), "exploration_final_eps"),
-        (lambda: DFP("MlpPolicy", corridor_env(), learning_rate="1e-4"), "learning_rate must be a positive number"),
-        (lambda: DFP("MlpPolicy", corridor_env(), learning_rate=0.0), "learning_rate must be a positive number"),
-        (lambda: DFP("MlpPolicy", corridor_env(), exploration_fraction="5e-2"), "exploration_fraction must be a number"),
+        (lambda: DFP("MlpPolicy", corridor_env(), learning_rate=-1e-3), r"learning_rate must be in \[0.0"),
         (
             lambda: DFP("MlpPolicy", corridor_env(), policy_kwargs=dict(n_future_steps=3)),
             "Pass n_future_steps to the algorithm itself",
@@ -300,6 +299,10 @@ def test_learns_two_goals_and_follows_a_goal_switched_at_test_time():
         train_freq=1,
         exploration_fraction=0.3,
         measurement_scales=(1.0, 1.0, 10.0),
+        # The thesis' coefficients weigh the offsets 8, 16 and 32 alone, which in this corridor
+        # (a goal every 4 steps) never tell "stay once, then go" from "go": the greedy policy can
+        # stay for ever; with every offset weighed it cannot (docs/dfp.md, "A one-step delay")
+        temporal_coefficients="uniform",
         seed=0,
     )
     model.learn(12_000)

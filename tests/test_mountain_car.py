@@ -1,7 +1,7 @@
 import gymnasium as gym
 import numpy as np
 
-from sb3_dfp.envs import MountainCarEnergyMeasurements, MountainCarMeasure
+from sb3_dfp.envs import MountainCarEnergyMeasurements
 
 
 def play_to_the_flag(env: gym.Env) -> list[np.ndarray]:
@@ -26,7 +26,12 @@ def test_energy_measurement_is_the_mechanical_energy_until_the_flag():
 
 def test_reaching_the_flag_is_worth_more_energy_than_any_swing():
     # Otherwise an extra swing (more energy than the car keeps at the flag) beats finishing
-    measurements = play_to_the_flag(MountainCarEnergyMeasurements(gym.make("MountainCar-v0")))
-    positions, velocities = np.meshgrid(np.linspace(-1.2, 0.5, 300, endpoint=False), np.linspace(-0.07, 0.07, 300))
-    every_state = MountainCarMeasure(["energy"]).of_state(positions, velocities, np.zeros_like(positions))
-    assert measurements[-1][2] >= every_state.max() > measurements[-2][2]
+    env = gym.make("MountainCar-v0")
+    measurements = play_to_the_flag(MountainCarEnergyMeasurements(env))
+    # The largest mechanical energy of any state, from gymnasium's own constants (not the measure's)
+    car = env.unwrapped
+    positions, velocities = np.meshgrid(
+        np.linspace(car.min_position, car.max_position, 500), np.linspace(-car.max_speed, car.max_speed, 500)
+    )
+    largest_swing = (car.gravity * np.sin(3 * positions) / 3 + velocities**2 / 2).max()
+    assert measurements[-1][2] >= largest_swing > measurements[-2][2]

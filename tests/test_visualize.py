@@ -21,7 +21,8 @@ from sb3_dfp.visualize import (
     plot_predictions,
 )
 
-SMALL_NET = dict(perception_arch=[16], measurement_arch=[16], goal_arch=[16], stream_arch=[32])
+# (MountainCar has no perception input, so no perception_arch)
+SMALL_NET = dict(measurement_arch=[16], goal_arch=[16], stream_arch=[32])
 
 
 def pixels_of(path, color: str, tolerance: float = 0.02) -> int:

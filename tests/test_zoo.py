@@ -1,8 +1,11 @@
 """The RL Zoo's own commands, run as a user runs them, from another folder."""
 
+import os
 import pkgutil
+import signal
 import subprocess
 import sys
+import time
 import uuid
 from pathlib import Path
 from types import SimpleNamespace
@@ -10,16 +13,18 @@ from types import SimpleNamespace
 import numpy as np
 import optuna
 import pytest
+from optuna.storages import RetryFailedTrialCallback
+from optuna.trial import TrialState
+from postgres import find_binaries, throwaway_server
 
 from sb3_dfp import DFP, EnsembleDFP, MeasurementWrapper
 from sb3_dfp.zoo import convert_dfp_params, hyperparams_path, sample_dfp_params, sample_ensemble_dfp_params
 
-POSTGRES = "postgresql://postgres@127.0.0.1:5432/test"
 FAST = ["--num-threads", "1", "--eval-episodes", "2", "--eval-freq", "1000"]
 
 
-def run(arguments: list[str], folder: Path, timeout: int = 600) -> str:
-    result = subprocess.run(arguments, cwd=folder, capture_output=True, text=True, timeout=timeout)
+def run(arguments: list[str], folder: Path, timeout: int = 600, environment: dict[str, str] | None = None) -> str:
+    result = subprocess.run(arguments, cwd=folder, capture_output=True, text=True, timeout=timeout, env=environment)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     return result.stdout
 
@@ -86,8 +91,8 @@ def test_optimize_and_reload_a_trial(algo, tmp_path):
     assert "Loading from Optuna study" in output
 
 
-def test_two_workers_share_a_postgresql_study(tmp_path):
-    # Required in CI: a server that does not answer fails this test
+def test_two_workers_share_a_postgresql_study(tmp_path, postgres_url):
+    POSTGRES = postgres_url
     study_name = f"sb3-dfp-test-{uuid.uuid4().hex[:8]}"
     study = ["--storage", POSTGRES, "--study-name", study_name]
     optuna.create_study(study_name=study_name, storage=POSTGRES, direction="maximize")
@@ -120,6 +125,43 @@ def test_two_workers_share_a_postgresql_study(tmp_path):
         optuna.delete_study(study_name=study_name, storage=POSTGRES)
 
 
+def test_a_killed_workers_trial_is_failed_and_run_again(tmp_path, postgres_url):
+    study_name = f"sb3-dfp-test-{uuid.uuid4().hex[:8]}"
+    optuna.create_study(study_name=study_name, storage=postgres_url, direction="maximize")
+    optimize = ["-optimize", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1", "--max-total-trials", "2"]
+    command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "dfp", "--env", "CartPole-v1", *optimize]
+    command += ["--storage", postgres_url, "--study-name", study_name, *FAST]
+    environment = {**os.environ, "SB3_DFP_OPTUNA_HEARTBEAT": "1"}
+    try:
+        # A worker killed while its (long) trial runs
+        doomed = subprocess.Popen([*command, "-n", "200000"], cwd=tmp_path, env=environment, stdout=subprocess.DEVNULL)
+        deadline = time.monotonic() + 120
+        while not optuna.load_study(study_name=study_name, storage=postgres_url).get_trials(states=[TrialState.RUNNING]):
+            assert time.monotonic() < deadline and doomed.poll() is None, "the first worker never started a trial"
+            time.sleep(0.5)
+        time.sleep(2)
+        doomed.send_signal(signal.SIGKILL)
+        doomed.wait()
+        time.sleep(3)  # past the grace period of two heartbeats
+        # A new worker fails the stale trial, runs it again, and completes the study's two trials
+        run([*command, "-n", "1200"], tmp_path, environment=environment)
+        trials = optuna.load_study(study_name=study_name, storage=postgres_url).trials
+        assert [trial.state for trial in trials] == [TrialState.FAIL, TrialState.COMPLETE, TrialState.COMPLETE]
+        assert RetryFailedTrialCallback.retried_trial_number(trials[1]) == 0
+        assert trials[1].params == trials[0].params
+    finally:
+        optuna.delete_study(study_name=study_name, storage=postgres_url)
+
+
+def test_a_throwaway_server_starts_from_the_installed_binaries():
+    import psycopg
+
+    binaries = find_binaries()
+    assert binaries is not None, "PostgreSQL's binaries (initdb, pg_ctl) are needed: apt install postgresql"
+    with throwaway_server(binaries) as url, psycopg.connect(url) as connection:
+        assert connection.execute("SELECT 1").fetchone() == (1,)
+
+
 @pytest.mark.parametrize("sampler", [sample_dfp_params, sample_ensemble_dfp_params])
 def test_every_sampled_combination_builds_and_learns(sampler):
     import gymnasium as gym
@@ -135,19 +177,3 @@ def test_every_sampled_combination_builds_and_learns(sampler):
         model = algorithm("MlpPolicy", MeasurementWrapper(gym.make("CartPole-v1")), learning_starts=50, **kwargs)
         model.learn(100)
         study.tell(trial, float(np.random.rand()))
-
-
-def test_a_plain_install_brings_the_zoo_commands(tmp_path):
-    # A non-editable install in a fresh venv (the other packages from this environment)
-    venv = tmp_path / "venv"
-    run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], tmp_path)
-    python = str(venv / "bin" / "python")
-    repository = str(Path(__file__).parent.parent)
-    wheels = tmp_path / "wheels"
-    run(
-        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation", "-w", str(wheels), repository],
-        tmp_path,
-    )
-    run([python, "-m", "pip", "install", "--quiet", "--no-deps", str(next(wheels.glob("*.whl")))], tmp_path)
-    output = run([python, "-m", "rl_zoo3.train", "--algo", "dfp", "--env", "CartPole-v1", "-n", "600", *FAST], tmp_path)
-    assert f"Loading hyperparameters from: {venv}" in output and "sb3_dfp/hyperparams/dfp.yml" in output

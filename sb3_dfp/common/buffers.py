@@ -1,6 +1,5 @@
 """Replay buffer that computes DFP's multi-horizon measurement targets at sample time."""
 
-import itertools
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
@@ -11,11 +10,8 @@ from stable_baselines3.common.buffers import DictReplayBuffer
 from stable_baselines3.common.type_aliases import TensorDict
 from stable_baselines3.common.vec_env import VecNormalize
 
-MEASUREMENTS_KEY = "measurements"
-GOAL_KEY = "goal"
-OBSERVATION_KEY = "observation"
+from sb3_dfp.common.contract import DEFAULT_FUTURE_STEPS, MEASUREMENTS_KEY, as_int, check_future_steps, check_measurement_space
 
-DEFAULT_FUTURE_STEPS = (1, 2, 4, 8, 16, 32)
 # Rejection sampling rounds for ``min_horizon`` before giving up with an error
 _MAX_RESAMPLING_ROUNDS = 1000
 
@@ -25,46 +21,6 @@ class MultiHorizonReplayBufferSamples(NamedTuple):
     actions: th.Tensor
     targets: th.Tensor
     target_mask: th.Tensor
-
-
-def check_future_steps(future_steps: Sequence[int]) -> tuple[int, ...]:
-    """
-    Check that the future steps (prediction offsets) are strictly increasing positive integers.
-
-    :param future_steps: the offsets ``k`` at which ``m[t + k] - m[t]`` is predicted
-    :return: the offsets as a tuple of Python ints
-    """
-    steps = tuple(future_steps)
-    if len(steps) == 0 or any(isinstance(k, bool) or int(k) != k or k < 1 for k in steps):
-        raise ValueError(f"future_steps must be positive integers, got {steps}: use offsets such as (1, 2, 4, 8, 16, 32).")
-    if any(later <= earlier for earlier, later in itertools.pairwise(steps)):
-        raise ValueError(f"future_steps must be strictly increasing, got {steps}: sort them and remove duplicates.")
-    return tuple(int(k) for k in steps)
-
-
-def check_measurement_space(observation_space: spaces.Space) -> int:
-    """
-    Check that an observation space follows DFP's contract (a Dict with ``measurements`` and ``goal``).
-
-    :param observation_space: the observation space to check
-    :return: the number of measurements
-    """
-    if not isinstance(observation_space, spaces.Dict) or MEASUREMENTS_KEY not in observation_space.spaces:
-        raise ValueError(
-            f"DFP needs a Dict observation with a '{MEASUREMENTS_KEY}' entry, got {observation_space}. "
-            "Wrap the env with sb3_dfp.MeasurementWrapper, e.g. "
-            "make_vec_env(env_id, wrapper_class=MeasurementWrapper)."
-        )
-    measurements = observation_space[MEASUREMENTS_KEY]
-    if not isinstance(measurements, spaces.Box) or len(measurements.shape) != 1:
-        raise ValueError(f"The '{MEASUREMENTS_KEY}' entry must be a 1-D Box of shape (m,), got {measurements}.")
-    goal = observation_space.spaces.get(GOAL_KEY)
-    if not isinstance(goal, spaces.Box) or goal.shape != measurements.shape:
-        raise ValueError(
-            f"The '{GOAL_KEY}' entry must be a Box of the measurements' shape {measurements.shape}, got {goal}: "
-            "give one goal weight per measurement."
-        )
-    return int(measurements.shape[0])
 
 
 class MultiHorizonReplayBuffer(DictReplayBuffer):
@@ -108,8 +64,6 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
     ):
         check_measurement_space(observation_space)
         self.future_steps = check_future_steps(future_steps)
-        if int(min_horizon) != min_horizon or min_horizon < 1:
-            raise ValueError(f"min_horizon must be an integer >= 1, got {min_horizon}.")
         super().__init__(
             buffer_size,
             observation_space,
@@ -122,7 +76,7 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         # Targets only need the measurements of the next observations: drop the other arrays
         # (their zero pages were never written, so this frees them before they cost memory)
         self.next_observations = {MEASUREMENTS_KEY: self.next_observations[MEASUREMENTS_KEY]}
-        self.min_horizon = int(min_horizon)
+        self.min_horizon = as_int("min_horizon", min_horizon, minimum=1)
         self.mask_after_termination = mask_after_termination
         # How many rows after a sampled one are looked at to find its episode's end
         self._window = max(self.future_steps[-1], self.min_horizon)

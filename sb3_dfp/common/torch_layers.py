@@ -24,11 +24,22 @@ class DFPCnn(BaseFeaturesExtractor):
 
     :param observation_space: an image space, channels first
     :param features_dim: size of the last layer
+    :param normalized_image: the images are already floats in [0, 1] (the policy sets it when
+        ``normalize_images=False``), as for SB3's ``NatureCNN``
     """
 
-    def __init__(self, observation_space: spaces.Box, features_dim: int = 512) -> None:
-        if not is_image_space(observation_space, check_channels=False):
-            raise ValueError(f"CnnPolicy needs an image 'observation' (uint8, (C, H, W)), got {observation_space}.")
+    # The three convolutions need at least this many pixels per side to give one output
+    min_image_size = 36
+
+    def __init__(self, observation_space: spaces.Box, features_dim: int = 512, normalized_image: bool = False) -> None:
+        if not is_image_space(observation_space, check_channels=False, normalized_image=normalized_image):
+            expected = "(C, H, W)" if normalized_image else "uint8, (C, H, W); pass normalize_images=False for float images"
+            raise ValueError(f"CnnPolicy needs an image 'observation' ({expected}), got {observation_space}.")
+        if min(observation_space.shape[1:]) < self.min_image_size:
+            raise ValueError(
+                f"The DFP CNN needs images of at least {self.min_image_size}x{self.min_image_size} pixels, got "
+                f"{observation_space.shape[1:]}: resize them (gymnasium's ResizeObservation) or use MlpPolicy."
+            )
         super().__init__(observation_space, features_dim)
         n_channels = observation_space.shape[0]
         self.cnn = nn.Sequential(

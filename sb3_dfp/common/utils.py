@@ -27,16 +27,15 @@ class StepSchedule:
         return f"StepSchedule({self.initial_value}, decay_factor={self.decay_factor}, decay_fraction={self.decay_fraction})"
 
 
-def set_owned_kwargs(kwargs: dict[str, Any], kwargs_name: str, **owned: Any) -> None:
+def refuse_owned_kwargs(kwargs: dict[str, Any] | None, kwargs_name: str, owned: tuple[str, ...]) -> None:
     """
-    Set the entries of ``kwargs`` that an algorithm's own parameters decide, refusing a
-    conflicting value given there (it would be lost silently).
+    Refuse entries of ``kwargs`` that an algorithm's own parameters decide (one of the two values
+    would be lost silently).
 
-    :param kwargs: ``policy_kwargs`` or ``replay_buffer_kwargs``
+    :param kwargs: ``policy_kwargs`` or ``replay_buffer_kwargs``, as given
     :param kwargs_name: its name, for the error message
-    :param owned: the entries to set
+    :param owned: the names of the entries the algorithm sets
     """
-    for key, value in owned.items():
-        if key in kwargs and kwargs[key] != value:
-            raise ValueError(f"Pass {key} to the algorithm itself, not in {kwargs_name} (got {kwargs[key]!r} there).")
-        kwargs[key] = value
+    for key in owned:
+        if key in (kwargs or {}):
+            raise ValueError(f"Pass {key} to the algorithm itself, not in {kwargs_name} (got {kwargs[key]!r} there).")  # type: ignore[index]

@@ -7,8 +7,10 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
-from sb3_dfp.common.buffers import GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY
+from sb3_dfp.common.contract import DFP_KEYS, GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY, check_goal, check_measurement_space
 
 MeasureFunction = Callable[[Any, float, dict[str, Any]], Any]
 
@@ -64,7 +66,8 @@ class MeasurementWrapper(gym.Wrapper):
     :param goal: the fixed goal, one weight per measurement (default: all ones)
     :param goal_space: draw a new goal for every episode instead, uniformly from [0, 1] ("pos")
         or [-1, 1] ("pos-neg") per measurement (goal-agnostic training, as in the thesis)
-    :param keep_observation: keep the env's own observation under ``observation``
+    :param keep_observation: keep the env's own observation under ``observation`` (an env whose
+        observation is already a Dict keeps its own keys instead, as SB3 has no nested spaces)
     :param reward_from_goal: replace the env's reward by the goal-weighted change of the
         measurements, ``goal . (m[t+1] - m[t])``: for tasks defined by their measurements (the
         MiniGrid maps), so that episode rewards (Monitor, evaluation, Optuna) count what the goal asks for
@@ -90,34 +93,30 @@ class MeasurementWrapper(gym.Wrapper):
         if goal_space is not None and goal_space not in GOAL_SPACES:
             raise ValueError(f"goal_space must be one of {GOAL_SPACES} or None (a fixed goal), got {goal_space!r}.")
         self.goal_space = goal_space
-        self.goal = self._check_goal(np.ones(self.n_measurements) if goal is None else goal)
+        self.goal = check_goal(np.ones(self.n_measurements) if goal is None else goal, self.n_measurements)
         self.keep_observation = keep_observation
         self.reward_from_goal = reward_from_goal
         self._last_measurements = np.zeros(self.n_measurements, dtype=np.float32)
 
         unbounded = spaces.Box(-np.inf, np.inf, shape=(self.n_measurements,), dtype=np.float32)
         entries: dict[str, spaces.Space] = {MEASUREMENTS_KEY: unbounded, GOAL_KEY: unbounded}
-        if keep_observation:
+        if keep_observation and isinstance(env.observation_space, spaces.Dict):
+            clashing = [key for key in DFP_KEYS if key in env.observation_space.spaces]
+            if clashing:
+                raise ValueError(f"The env's Dict observation already has {clashing}: rename them, DFP owns these keys.")
+            entries.update(env.observation_space.spaces)
+        elif keep_observation:
             entries[OBSERVATION_KEY] = env.observation_space
         self.observation_space = spaces.Dict(entries)
-
-    def _check_goal(self, goal: Sequence[float] | np.ndarray) -> np.ndarray:
-        goal_array = np.asarray(goal, dtype=np.float32).reshape(-1)
-        if goal_array.shape != (self.n_measurements,):
-            raise ValueError(
-                f"The goal has {goal_array.size} weights but there are {self.n_measurements} measurements: "
-                "give one weight per measurement."
-            )
-        return goal_array
 
     def set_goal(self, goal: Sequence[float] | np.ndarray) -> None:
         """
         Fix the goal from the next observation on (and stop drawing goals per episode).
-        Through a VecEnv: ``vec_env.env_method("set_goal", goal)``.
+        Through a VecEnv: :func:`set_goal` (which checks the goal in the main process first).
 
         :param goal: one weight per measurement
         """
-        self.goal = self._check_goal(goal)
+        self.goal = check_goal(goal, self.n_measurements)
         self.goal_space = None
 
     def _measurements(self, observation: Any, reward: SupportsFloat, info: dict[str, Any]) -> np.ndarray:
@@ -130,7 +129,9 @@ class MeasurementWrapper(gym.Wrapper):
 
     def _dict_observation(self, observation: Any, measurements: np.ndarray) -> dict[str, Any]:
         dict_observation = {MEASUREMENTS_KEY: measurements, GOAL_KEY: self.goal.copy()}
-        if self.keep_observation:
+        if self.keep_observation and isinstance(observation, dict):
+            dict_observation.update(observation)
+        elif self.keep_observation:
             dict_observation[OBSERVATION_KEY] = observation
         return dict_observation
 
@@ -153,3 +154,61 @@ class MeasurementWrapper(gym.Wrapper):
             reward = float(self.goal @ (measurements - self._last_measurements))
         self._last_measurements = measurements
         return self._dict_observation(observation, measurements), reward, terminated, truncated, info
+
+
+class VecCumulativeReward(VecEnvWrapper):
+    """
+    The VecEnv counterpart of ``MeasurementWrapper(env)`` with its defaults: each env's episode
+    return so far is the only measurement, the goal is [1], and the VecEnv's own observation is
+    kept under ``observation``. DFP wraps a VecEnv of plain observations with it (what
+    ``make_vec_env`` and the RL Zoo build for an entry without ``env_wrapper``).
+
+    :param venv: the VecEnv to wrap
+    """
+
+    def __init__(self, venv: VecEnv):
+        unbounded = spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32)
+        observation_space = spaces.Dict(
+            {MEASUREMENTS_KEY: unbounded, GOAL_KEY: unbounded, OBSERVATION_KEY: venv.observation_space}
+        )
+        super().__init__(venv, observation_space=observation_space)
+        self.episode_returns = np.zeros(self.num_envs, dtype=np.float32)
+        self.goal = np.ones(1, dtype=np.float32)
+
+    def _dict_observation(self, observation: Any, returns: np.ndarray) -> dict[str, np.ndarray]:
+        goals = np.broadcast_to(self.goal, (len(returns), 1)).copy()
+        return {MEASUREMENTS_KEY: returns[:, None].copy(), GOAL_KEY: goals, OBSERVATION_KEY: observation}
+
+    def reset(self) -> VecEnvObs:
+        self.episode_returns[:] = 0.0
+        return self._dict_observation(self.venv.reset(), self.episode_returns)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        observations, rewards, dones, infos = self.venv.step_wait()
+        self.episode_returns += rewards
+        for env_index in np.flatnonzero(dones):
+            # The episode's last observation, which the replay buffer stores as the next one
+            if "terminal_observation" in infos[env_index]:
+                last = self._dict_observation(
+                    infos[env_index]["terminal_observation"][None], self.episode_returns[[env_index]]
+                )
+                infos[env_index]["terminal_observation"] = {key: value[0] for key, value in last.items()}
+        self.episode_returns[dones] = 0.0
+        return self._dict_observation(observations, self.episode_returns), rewards, dones, infos
+
+
+def set_goal(env: gym.Env | VecEnv, goal: Sequence[float] | np.ndarray, indices: Sequence[int] | None = None) -> None:
+    """
+    Fix the goal of a ``MeasurementWrapper`` env, or of the envs of a VecEnv (all of them, or
+    ``indices``), from their next observation on. The goal is checked here first: a bad goal raised
+    inside a ``SubprocVecEnv`` worker shows in the main process only as an EOFError.
+
+    :param env: a gymnasium env wrapped by ``MeasurementWrapper``, or a VecEnv of them
+    :param goal: one weight per measurement
+    :param indices: the VecEnv's envs to change (default: all)
+    """
+    checked = check_goal(goal, check_measurement_space(env.observation_space))
+    if isinstance(env, VecEnv):
+        env.env_method("set_goal", checked, indices=indices)
+    else:
+        env.get_wrapper_attr("set_goal")(checked)

@@ -1,5 +1,4 @@
 import io
-import numbers
 import pathlib
 import warnings
 from collections import defaultdict
@@ -12,46 +11,28 @@ from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule, LinearSchedule
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
-from sb3_dfp.common.buffers import (
+from sb3_dfp.common.buffers import MultiHorizonReplayBuffer, MultiHorizonReplayBufferSamples
+from sb3_dfp.common.contract import (
     DEFAULT_FUTURE_STEPS,
+    DFP_KEYS,
     MEASUREMENTS_KEY,
-    MultiHorizonReplayBuffer,
-    MultiHorizonReplayBufferSamples,
+    as_float,
+    as_int,
     check_future_steps,
     check_measurement_space,
+    check_observation,
+    check_temporal_coefficients,
 )
-from sb3_dfp.common.utils import StepSchedule, set_owned_kwargs
-from sb3_dfp.common.wrappers import MeasurementWrapper
-from sb3_dfp.dfp.policies import (
-    DEFAULT_TEMPORAL_COEFFICIENTS,
-    CnnPolicy,
-    DFPPolicy,
-    MlpPolicy,
-    MultiInputPolicy,
-    temporal_preset,
-)
+from sb3_dfp.common.utils import StepSchedule, refuse_owned_kwargs
+from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward
+from sb3_dfp.dfp.policies import DEFAULT_TEMPORAL_COEFFICIENTS, CnnPolicy, DFPPolicy, MlpPolicy, MultiInputPolicy
 
 SelfDFP = TypeVar("SelfDFP", bound="DFP")
-
-
-# YAML 1.1 reads 1e-4 (no dot) as a string; the zoo's files write !!float 1e-4
-_YAML_FLOATS = "in YAML write 1.0e-4 or !!float 1e-4"
-
-
-def _is_number(value: object) -> bool:
-    return isinstance(value, numbers.Real)
-
-
-def _check_fraction(name: str, value: float, allow_zero: bool = True) -> None:
-    interval = "[0, 1]" if allow_zero else "(0, 1]"
-    if not _is_number(value):
-        raise ValueError(f"{name} must be a number in {interval}, got {value!r}: {_YAML_FLOATS}.")
-    if not (0.0 <= value <= 1.0) or (value == 0.0 and not allow_zero):
-        raise ValueError(f"{name} must be in {interval}, got {value}.")
 
 
 class DFP(OffPolicyAlgorithm):
@@ -65,7 +46,9 @@ class DFP(OffPolicyAlgorithm):
     with Direct Future Prediction" (University of Oslo, 2021), which follow the paper.
 
     The observation must be a Dict with ``measurements`` and ``goal`` (see ``MeasurementWrapper``);
-    a plain gymnasium env is wrapped to use its cumulative reward as the only measurement.
+    a plain gymnasium env or VecEnv is wrapped to use its cumulative reward as the only measurement.
+    Integer and float parameters may come as YAML gives them (``1e5``, "1e-4"); the hyperparameters
+    are checked when the model is set up, so values given to ``load`` are checked and applied alike.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -113,6 +96,16 @@ class DFP(OffPolicyAlgorithm):
         "CnnPolicy": CnnPolicy,
         "MultiInputPolicy": MultiInputPolicy,
     }
+    # Entries of policy_kwargs and replay_buffer_kwargs that the algorithm's own parameters set
+    owned_policy_kwargs: ClassVar[tuple[str, ...]] = (
+        "n_future_steps",
+        "temporal_coefficients",
+        "measurement_scales",
+        "measurement_input_scales",
+    )
+    owned_replay_buffer_kwargs: ClassVar[tuple[str, ...]] = ("future_steps", "min_horizon")
+    # Whether the policy is an ensemble: DFP and EnsembleDFP refuse each other's policies (and files)
+    ensemble: ClassVar[bool] = False
     # Linear schedule will be defined in `_setup_model()`
     exploration_schedule: Schedule
     policy: DFPPolicy
@@ -148,31 +141,20 @@ class DFP(OffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        self.future_steps = check_future_steps(future_steps)
-        if isinstance(temporal_coefficients, str):
-            temporal_coefficients = temporal_preset(temporal_coefficients, len(self.future_steps))
-        if len(temporal_coefficients) != len(self.future_steps):
-            raise ValueError(
-                f"temporal_coefficients has {len(temporal_coefficients)} entries but future_steps has "
-                f"{len(self.future_steps)}: give one coefficient per future step."
-            )
-        if batch_size < 1 or buffer_size < 1:
-            raise ValueError(f"batch_size and buffer_size must be positive, got {batch_size} and {buffer_size}.")
-        if not callable(learning_rate) and not (_is_number(learning_rate) and learning_rate > 0):
-            raise ValueError(f"learning_rate must be a positive number or a schedule, got {learning_rate!r}: {_YAML_FLOATS}.")
-        _check_fraction("lr_decay_factor", lr_decay_factor, allow_zero=False)
-        _check_fraction("lr_decay_fraction", lr_decay_fraction)
-        for name, value in (
-            ("exploration_fraction", exploration_fraction),
-            ("exploration_initial_eps", exploration_initial_eps),
-            ("exploration_final_eps", exploration_final_eps),
-        ):
-            _check_fraction(name, value)
         if replay_buffer_class is not None and not issubclass(replay_buffer_class, MultiHorizonReplayBuffer):
             raise ValueError(f"DFP needs a MultiHorizonReplayBuffer (or a subclass), got {replay_buffer_class.__name__}.")
         if isinstance(policy, str):
             # Resolved here: DFP's own MlpPolicy reads Dict observations, which SB3 refuses for "MlpPolicy"
             policy = self._get_policy_from_name(policy)  # type: ignore[assignment]
+        assert not isinstance(policy, str)
+        if not issubclass(policy, DFPPolicy) or policy.ensemble != self.ensemble:
+            owner = "EnsembleDFP" if getattr(policy, "ensemble", False) else "DFP"
+            raise ValueError(
+                f"{type(self).__name__} cannot use {policy.__name__}, a policy of {owner}: a model saved by {owner} "
+                f"loads with {owner}.load()."
+            )
+        refuse_owned_kwargs(policy_kwargs, "policy_kwargs", self.owned_policy_kwargs)
+        refuse_owned_kwargs(replay_buffer_kwargs, "replay_buffer_kwargs", self.owned_replay_buffer_kwargs)
 
         super().__init__(
             policy,
@@ -193,12 +175,14 @@ class DFP(OffPolicyAlgorithm):
             device=device,
             seed=seed,
             sde_support=False,
+            supported_action_spaces=(spaces.Discrete,),
             support_multi_env=True,
         )
-        self.temporal_coefficients = tuple(float(c) for c in temporal_coefficients)
+        self.future_steps = future_steps
+        self.temporal_coefficients = temporal_coefficients
         # Checked by the policy (one value per measurement, finite and positive)
-        self.measurement_scales = None if measurement_scales is None else tuple(measurement_scales)
-        self.measurement_input_scales = None if measurement_input_scales is None else tuple(measurement_input_scales)
+        self.measurement_scales = measurement_scales
+        self.measurement_input_scales = measurement_input_scales
         self.min_horizon = min_horizon
         self.lr_decay_factor = lr_decay_factor
         self.lr_decay_fraction = lr_decay_fraction
@@ -207,36 +191,31 @@ class DFP(OffPolicyAlgorithm):
         self.exploration_fraction = exploration_fraction
         # "epsilon" for the epsilon-greedy exploration
         self.exploration_rate = 0.0
-        # Copies: SB3 keeps the caller's dicts, which must not change
-        self.replay_buffer_kwargs = dict(self.replay_buffer_kwargs)
-        self.policy_kwargs = dict(self.policy_kwargs)
-        set_owned_kwargs(
-            self.replay_buffer_kwargs, "replay_buffer_kwargs", future_steps=self.future_steps, min_horizon=self.min_horizon
-        )
-        set_owned_kwargs(
-            self.policy_kwargs,
-            "policy_kwargs",
-            n_future_steps=len(self.future_steps),
-            temporal_coefficients=self.temporal_coefficients,
-            measurement_scales=self.measurement_scales,
-            measurement_input_scales=self.measurement_input_scales,
-        )
 
         if _init_setup_model:
             self._setup_model()
 
     @staticmethod
     def _wrap_env(env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
-        if isinstance(env, VecEnv) or isinstance(env.observation_space, spaces.Dict):
-            check_measurement_space(env.observation_space)
-        else:
+        if not isinstance(env.observation_space, spaces.Dict):
             warnings.warn(
                 f"The env's observation {env.observation_space} has no measurements: DFP uses the episode's "
                 "cumulative reward as its only measurement, with goal [1]. Wrap the env with "
                 "sb3_dfp.MeasurementWrapper to choose the measurements.",
                 stacklevel=2,
             )
-            env = MeasurementWrapper(env)
+            env = VecCumulativeReward(env) if isinstance(env, VecEnv) else MeasurementWrapper(env)
+        check_measurement_space(env.observation_space)
+        vec_normalize = unwrap_vec_normalize(env) if isinstance(env, VecEnv) else None
+        if vec_normalize is not None and vec_normalize.norm_obs:
+            normalized = [key for key in DFP_KEYS if key in (vec_normalize.norm_obs_keys or [])]
+            if normalized:
+                raise ValueError(
+                    f"VecNormalize normalises {normalized}: the goal must reach the policy unchanged and the targets "
+                    "are the measurements' own changes. Normalise the other keys only: "
+                    "VecNormalize(venv, norm_obs_keys=['observation']), or in an RL Zoo file "
+                    "normalize: \"dict(norm_obs_keys=['observation'])\" (or norm_obs=False)."
+                )
         return BaseAlgorithm._wrap_env(env, verbose, monitor_wrapper)
 
     def _setup_lr_schedule(self) -> None:
@@ -247,14 +226,95 @@ class DFP(OffPolicyAlgorithm):
                 StepSchedule(float(self.learning_rate), self.lr_decay_factor, self.lr_decay_fraction)
             )
 
+    def _check_hyperparameters(self) -> None:
+        """
+        Check the hyperparameters and give them their canonical types. Run when the model is set up,
+        so that values given to ``load`` (and so by the RL Zoo's ``-i``) are checked and applied
+        exactly like the constructor's.
+        """
+        self.future_steps = check_future_steps(self.future_steps)
+        self.temporal_coefficients = check_temporal_coefficients(self.temporal_coefficients, len(self.future_steps))
+        self.batch_size = as_int("batch_size", self.batch_size, minimum=1)
+        self.buffer_size = as_int("buffer_size", self.buffer_size, minimum=1)
+        self.learning_starts = as_int("learning_starts", self.learning_starts, minimum=0)
+        self.gradient_steps = as_int("gradient_steps", self.gradient_steps, minimum=-1)
+        self.min_horizon = as_int("min_horizon", self.min_horizon, minimum=1)
+        if isinstance(self.train_freq, int | float | str):
+            self.train_freq = as_int("train_freq", self.train_freq, minimum=1)
+        if not callable(self.learning_rate):
+            # (0 is allowed: the RL Zoo's enjoy loads a model with learning_rate=0)
+            self.learning_rate = as_float("learning_rate", self.learning_rate, low=0.0)
+        self.lr_decay_factor = as_float("lr_decay_factor", self.lr_decay_factor, low=0.0, high=1.0, low_open=True)
+        for name in ("lr_decay_fraction", "exploration_fraction", "exploration_initial_eps", "exploration_final_eps"):
+            setattr(self, name, as_float(name, getattr(self, name), low=0.0, high=1.0))
+
+    def _owned_policy_kwargs(self) -> dict[str, Any]:
+        return dict(
+            n_future_steps=len(self.future_steps),
+            temporal_coefficients=self.temporal_coefficients,
+            measurement_scales=self.measurement_scales,
+            measurement_input_scales=self.measurement_input_scales,
+        )
+
+    def _owned_replay_buffer_kwargs(self) -> dict[str, Any]:
+        return dict(future_steps=self.future_steps, min_horizon=self.min_horizon)
+
     def _setup_model(self) -> None:
-        if not isinstance(self.action_space, spaces.Discrete):
-            raise ValueError(f"DFP needs a Discrete action space, got {self.action_space}: discretise the actions.")
-        check_measurement_space(self.observation_space)
-        super()._setup_model()
+        self._check_hyperparameters()
+        # SB3 builds the buffer and the policy from these two dicts; they hold the owned entries only
+        # meanwhile, so that the saved policy_kwargs stay what the user gave (load() compares them)
+        given_policy_kwargs, given_replay_buffer_kwargs = self.policy_kwargs, self.replay_buffer_kwargs
+        self.policy_kwargs = {**given_policy_kwargs, **self._owned_policy_kwargs()}
+        self.replay_buffer_kwargs = {**given_replay_buffer_kwargs, **self._owned_replay_buffer_kwargs()}
+        try:
+            super()._setup_model()
+        finally:
+            self.policy_kwargs, self.replay_buffer_kwargs = given_policy_kwargs, given_replay_buffer_kwargs
+        # The policy checked them: keep its canonical values
+        self.measurement_scales = tuple(self.policy.measurement_scales)
+        self.measurement_input_scales = tuple(self.policy.measurement_input_scales)
         self.exploration_schedule = LinearSchedule(
             self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
         )
+
+    @classmethod
+    def _check_load_overrides(cls, saved: dict[str, Any], overrides: dict[str, Any]) -> None:
+        """
+        Refuse values given to ``load`` that would change the saved network's shape.
+
+        :param saved: the saved model's data
+        :param overrides: the keyword arguments given to ``load``
+        """
+        if "future_steps" in overrides and len(check_future_steps(overrides["future_steps"])) != len(saved["future_steps"]):
+            raise ValueError(
+                f"The saved network predicts {len(saved['future_steps'])} future steps ({saved['future_steps']}), "
+                f"got future_steps={overrides['future_steps']} at load: keep their number, or train a new model."
+            )
+
+    @classmethod
+    def load(
+        cls: type[SelfDFP],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfDFP:
+        """
+        See SB3's ``load()``. Hyperparameters given as ``kwargs`` are checked and applied to the policy
+        and the replay buffer like the constructor's; those that would change the network's shape
+        (the number of future steps, the ensemble size) are refused.
+        """
+        if set(kwargs) & {"future_steps", "ensemble_size"}:
+            start = path.tell() if isinstance(path, io.BufferedIOBase) else 0
+            saved, _, _ = load_from_zip_file(path, device=device, custom_objects=custom_objects)
+            if isinstance(path, io.BufferedIOBase):
+                path.seek(start)
+            assert saved is not None
+            cls._check_load_overrides(saved, kwargs)
+        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     def _setup_learn(
         self,
@@ -284,6 +344,11 @@ class DFP(OffPolicyAlgorithm):
         super().load_replay_buffer(path, truncate_last_traj)
         if not isinstance(self.replay_buffer, MultiHorizonReplayBuffer):
             raise ValueError(f"DFP needs a MultiHorizonReplayBuffer, the file holds a {type(self.replay_buffer).__name__}.")
+        if self.replay_buffer.n_envs != self.n_envs:
+            raise ValueError(
+                f"The replay buffer was collected with {self.replay_buffer.n_envs} envs, the model has {self.n_envs}: "
+                "load it into a model with as many envs (its rows hold one transition per env)."
+            )
         if truncate_last_traj:
             self.replay_buffer.truncate_last_trajectory()
 
@@ -376,7 +441,8 @@ class DFP(OffPolicyAlgorithm):
         """
         if deterministic or self.exploration_rate == 0.0:
             return self.policy.predict(observation, state, episode_start, deterministic)
-        assert isinstance(observation, dict), "DFP observations are dicts"
+        check_observation(observation, self.policy.observation_space)
+        assert isinstance(observation, dict)
         vectorized = self.policy.is_vectorized_observation(observation)
         n_batch = len(observation[MEASUREMENTS_KEY]) if vectorized else 1
         explore = np.random.rand(n_batch) < self.exploration_rate

@@ -1,4 +1,3 @@
-import numbers
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
@@ -11,7 +10,15 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Combine
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sb3_dfp.common.buffers import GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY, check_measurement_space
+from sb3_dfp.common.contract import (
+    GOAL_KEY,
+    MEASUREMENTS_KEY,
+    OBSERVATION_KEY,
+    check_measurement_space,
+    check_observation,
+    check_scales,
+    check_temporal_coefficients,
+)
 from sb3_dfp.common.torch_layers import DFPCnn, DFPLeakyReLU, PredictionStreams
 
 DEFAULT_TEMPORAL_COEFFICIENTS = (0.0, 0.0, 0.0, 0.5, 0.5, 1.0)
@@ -19,25 +26,6 @@ DEFAULT_TEMPORAL_COEFFICIENTS = (0.0, 0.0, 0.0, 0.5, 0.5, 1.0)
 # that grows all episode stays a small input, so its levels never seen early in training do not
 # sway the action choice (they did, measured in docs/dfp.md, "Goal following")
 DEFAULT_MEASUREMENT_INPUT_SCALE = 100.0
-TEMPORAL_PRESETS = ("thesis", "last", "uniform")
-
-
-def temporal_preset(name: str, n_future_steps: int) -> tuple[float, ...]:
-    """
-    Temporal coefficients by name, for any number of future steps: "thesis" weighs the last three
-    offsets 0.5, 0.5, 1 (the first ones are auxiliary targets), "last" only the last offset, and
-    "uniform" every offset alike.
-
-    :param name: one of ``TEMPORAL_PRESETS``
-    :param n_future_steps: number of prediction offsets
-    """
-    if name == "thesis":
-        return ((0.0,) * n_future_steps + (0.5, 0.5, 1.0))[-n_future_steps:]
-    if name == "last":
-        return (0.0,) * (n_future_steps - 1) + (1.0,)
-    if name == "uniform":
-        return (1.0,) * n_future_steps
-    raise ValueError(f"Unknown temporal coefficients preset {name!r}: choose among {TEMPORAL_PRESETS} or give the values.")
 
 
 def goal_objective(predictions: th.Tensor, goal: th.Tensor, temporal_coefficients: th.Tensor) -> th.Tensor:
@@ -73,7 +61,8 @@ class DFPPolicy(BasePolicy):
         per-measurement scales; the goal weights act on the scaled predictions
     :param measurement_input_scales: the measurement module reads the measurements divided by these
         per-measurement scales (default: 100 for every measurement, the DFP paper's input normalisation)
-    :param perception_arch: layer sizes of the perception MLP, after the features extractor
+    :param perception_arch: layer sizes of the perception MLP, after the features extractor (only
+        where there is a perception input)
     :param measurement_arch: layer sizes of the measurement module
     :param goal_arch: layer sizes of the goal module (its input is ``temporal_coefficients (x) goal``)
     :param stream_arch: hidden layer sizes of the expectation and action streams
@@ -85,12 +74,15 @@ class DFPPolicy(BasePolicy):
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Additional keyword arguments, excluding the learning rate, to pass to the
         optimizer (default for Adam: the DFP paper's ``betas=(0.95, 0.999), eps=1e-4``, fused)
+    :param net_arch: not used: DFP's layers are set by ``perception_arch``, ``measurement_arch``,
+        ``goal_arch`` and ``stream_arch`` (giving it is a ValueError that says so)
     """
 
     observation_space: spaces.Dict
     action_space: spaces.Discrete
-    # Number of replicated prediction streams (see EnsembleDFPPolicy)
+    # Number of replicated prediction streams, and whether this is an ensemble's policy (see EnsembleDFPPolicy)
     n_members = 1
+    ensemble: ClassVar[bool] = False
     default_features_extractor_class: ClassVar[type[BaseFeaturesExtractor]] = FlattenExtractor
     # Buffers holding the constructor's temporal coefficients and measurement scales
     temporal: th.Tensor
@@ -116,9 +108,19 @@ class DFPPolicy(BasePolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        net_arch: None = None,
     ):
+        if net_arch is not None:
+            raise ValueError(
+                f"DFP has no net_arch (got {net_arch!r}): set the layers with perception_arch, measurement_arch, "
+                "goal_arch and stream_arch, e.g. policy_kwargs=dict(stream_arch=[256])."
+            )
         if features_extractor_class is None:
             features_extractor_class = self.default_features_extractor_class
+        features_extractor_kwargs = dict(features_extractor_kwargs or {})
+        if not normalize_images and issubclass(features_extractor_class, DFPCnn | CombinedExtractor):
+            # As SB3's own policies do: float images are then accepted as they are
+            features_extractor_kwargs.setdefault("normalized_image", True)
         if optimizer_kwargs is None and optimizer_class is th.optim.Adam:
             # The DFP paper's Adam; the fused kernel is about 3x faster on CPU
             optimizer_kwargs = dict(betas=(0.95, 0.999), eps=1e-4, fused=True)
@@ -132,18 +134,21 @@ class DFPPolicy(BasePolicy):
             normalize_images=normalize_images,
         )
         self.n_measurements = check_measurement_space(observation_space)
-        if len(temporal_coefficients) != n_future_steps:
-            raise ValueError(
-                f"temporal_coefficients has {len(temporal_coefficients)} entries but there are {n_future_steps} "
-                "future steps: give one coefficient per future step."
-            )
         self.n_future_steps = n_future_steps
-        self.temporal_coefficients = [float(c) for c in temporal_coefficients]
-        self.measurement_scales = self._check_scales("measurement_scales", measurement_scales, 1.0)
-        self.measurement_input_scales = self._check_scales(
-            "measurement_input_scales", measurement_input_scales, DEFAULT_MEASUREMENT_INPUT_SCALE
+        self.temporal_coefficients = list(check_temporal_coefficients(temporal_coefficients, n_future_steps))
+        self.measurement_scales = check_scales("measurement_scales", measurement_scales, self.n_measurements, 1.0)
+        self.measurement_input_scales = check_scales(
+            "measurement_input_scales", measurement_input_scales, self.n_measurements, DEFAULT_MEASUREMENT_INPUT_SCALE
         )
         self.perception_keys = [key for key in observation_space.spaces if key not in (MEASUREMENTS_KEY, GOAL_KEY)]
+        if not self.perception_keys and (
+            perception_arch is not None or features_extractor_class is not FlattenExtractor or features_extractor_kwargs
+        ):
+            raise ValueError(
+                "The observation has no perception input (only the measurements and the goal, e.g. "
+                "MeasurementWrapper(keep_observation=False)), so perception_arch and the features extractor "
+                f"({features_extractor_class.__name__}) would be ignored: remove them, or keep the env's observation."
+            )
         if perception_arch is None:
             perception_arch = [] if features_extractor_class is DFPCnn else [128, 128]
         self.perception_arch = perception_arch
@@ -152,17 +157,6 @@ class DFPPolicy(BasePolicy):
         self.stream_arch = [512] if stream_arch is None else stream_arch
         self.activation_fn = activation_fn
         self._build(lr_schedule)
-
-    def _check_scales(self, name: str, scales: Sequence[float] | None, default: float) -> list[float]:
-        if scales is None:
-            return [default] * self.n_measurements
-        numbers_given = not isinstance(scales, str) and all(isinstance(scale, numbers.Real) for scale in scales)
-        values = np.asarray(scales, dtype=np.float64) if numbers_given else np.array([np.nan])
-        if values.shape != (self.n_measurements,) or not (np.isfinite(values) & (values > 0)).all():
-            raise ValueError(
-                f"{name} must hold {self.n_measurements} finite positive numbers (one per measurement), got {scales!r}."
-            )
-        return values.tolist()
 
     def _perception_space(self) -> spaces.Space:
         if issubclass(self.features_extractor_class, CombinedExtractor):
@@ -185,8 +179,11 @@ class DFPPolicy(BasePolicy):
             self.perception_net = self._mlp(self.features_extractor.features_dim, self.perception_arch)
             joint_dim += self.perception_arch[-1] if self.perception_arch else self.features_extractor.features_dim
         self.measurement_net = self._mlp(self.n_measurements, self.measurement_arch)
-        self.goal_net = self._mlp(self.n_future_steps * self.n_measurements, self.goal_arch)
-        joint_dim += self.measurement_arch[-1] + self.goal_arch[-1]
+        goal_dim = self.n_future_steps * self.n_measurements
+        self.goal_net = self._mlp(goal_dim, self.goal_arch)
+        # An empty module passes its input on
+        joint_dim += self.measurement_arch[-1] if self.measurement_arch else self.n_measurements
+        joint_dim += self.goal_arch[-1] if self.goal_arch else goal_dim
         self.streams = PredictionStreams(
             joint_dim,
             self.stream_arch,
@@ -216,6 +213,10 @@ class DFPPolicy(BasePolicy):
         inputs.append(self.measurement_net(obs[MEASUREMENTS_KEY] / self.input_scales))
         inputs.append(self.goal_net((self.temporal[:, None] * obs[GOAL_KEY][:, None, :]).flatten(1)))
         return th.cat(inputs, dim=1)
+
+    def obs_to_tensor(self, observation: np.ndarray | dict[str, np.ndarray]) -> tuple[PyTorchObs, bool]:
+        check_observation(observation, self.observation_space)
+        return super().obs_to_tensor(observation)
 
     def _split_outputs(self, outputs: th.Tensor) -> th.Tensor:
         return outputs.view(*outputs.shape[:3], self.n_future_steps, self.n_measurements)

@@ -4,9 +4,10 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.policies import BasePolicy
 
-from sb3_dfp.common.buffers import MultiHorizonReplayBufferSamples
-from sb3_dfp.common.utils import set_owned_kwargs
+from sb3_dfp.common.buffers import MultiHorizonReplayBuffer, MultiHorizonReplayBufferSamples
+from sb3_dfp.common.contract import as_float, as_int
 from sb3_dfp.dfp.dfp import DFP
+from sb3_dfp.ensemble_dfp.buffers import BootstrapReplayBuffer, BootstrapReplayBufferSamples
 from sb3_dfp.ensemble_dfp.policies import CnnPolicy, EnsembleDFPPolicy, MlpPolicy, MultiInputPolicy
 
 
@@ -25,7 +26,9 @@ class EnsembleDFP(DFP):
         largest absolute value unless it is below this threshold (near-zero predictions are noise)
     :param uncertainty_exploration: explore by the most uncertain action (the thesis); if False,
         by the ordinary goal-directed policy, to compare the two
-    :param bootstrap: train each member on its own sampled batch instead of a shared one
+    :param bootstrap: give each member its own share of the data (a ``BootstrapReplayBuffer``: a
+        mask per stored transition and member, Bernoulli(0.5), or ``bootstrap_probability`` in
+        ``replay_buffer_kwargs``); the batches are still shared
     :param kwargs: every parameter of :class:`~sb3_dfp.DFP`
     """
 
@@ -35,6 +38,9 @@ class EnsembleDFP(DFP):
         "MultiInputPolicy": MultiInputPolicy,
     }
     policy: EnsembleDFPPolicy
+    owned_policy_kwargs = (*DFP.owned_policy_kwargs, "ensemble_size", "min_prediction_scale", "uncertainty_exploration")
+    owned_replay_buffer_kwargs = (*DFP.owned_replay_buffer_kwargs, "n_members")
+    ensemble = True
 
     def __init__(
         self,
@@ -52,36 +58,53 @@ class EnsembleDFP(DFP):
         self.min_prediction_scale = min_prediction_scale
         self.uncertainty_exploration = uncertainty_exploration
         self.bootstrap = bootstrap
-        set_owned_kwargs(
-            self.policy_kwargs,
-            "policy_kwargs",
-            ensemble_size=ensemble_size,
-            min_prediction_scale=min_prediction_scale,
-            uncertainty_exploration=uncertainty_exploration,
-        )
         if _init_setup_model:
             self._setup_model()
 
-    def _sample_replay(self, batch_size: int) -> MultiHorizonReplayBufferSamples:
-        # With bootstrap, one batch per member, one after the other
-        return super()._sample_replay(batch_size * self.ensemble_size if self.bootstrap else batch_size)
+    def _check_hyperparameters(self) -> None:
+        super()._check_hyperparameters()
+        self.ensemble_size = as_int("ensemble_size (use DFP for a single predictor)", self.ensemble_size, minimum=2)
+        self.min_prediction_scale = as_float("min_prediction_scale (v_l)", self.min_prediction_scale, low=0.0)
+        if self.bootstrap and not issubclass(self.replay_buffer_class, BootstrapReplayBuffer):  # type: ignore[arg-type]
+            if self.replay_buffer_class is not MultiHorizonReplayBuffer:
+                raise ValueError(
+                    f"bootstrap=True needs a BootstrapReplayBuffer (or a subclass), got {self.replay_buffer_class}."
+                )
+            self.replay_buffer_class = BootstrapReplayBuffer
+
+    def _owned_policy_kwargs(self) -> dict[str, Any]:
+        return dict(
+            super()._owned_policy_kwargs(),
+            ensemble_size=self.ensemble_size,
+            min_prediction_scale=self.min_prediction_scale,
+            uncertainty_exploration=self.uncertainty_exploration,
+        )
+
+    def _owned_replay_buffer_kwargs(self) -> dict[str, Any]:
+        owned = super()._owned_replay_buffer_kwargs()
+        if issubclass(self.replay_buffer_class, BootstrapReplayBuffer):  # type: ignore[arg-type]
+            owned["n_members"] = self.ensemble_size
+        return owned
+
+    @classmethod
+    def _check_load_overrides(cls, saved: dict[str, Any], overrides: dict[str, Any]) -> None:
+        super()._check_load_overrides(saved, overrides)
+        if "ensemble_size" in overrides and overrides["ensemble_size"] != saved["ensemble_size"]:
+            raise ValueError(
+                f"The saved network has {saved['ensemble_size']} members, got ensemble_size={overrides['ensemble_size']} "
+                "at load: keep it, or train a new model."
+            )
 
     def _loss_and_predictions(self, replay_data: MultiHorizonReplayBufferSamples) -> tuple[th.Tensor, th.Tensor]:
-        if not self.bootstrap:
+        if not (self.bootstrap and isinstance(replay_data, BootstrapReplayBufferSamples)):
             return super()._loss_and_predictions(replay_data)
-        # One batch per member: the shared input modules read all of them, each member's streams its own
-        n_members = self.ensemble_size
-        joint = self.policy._joint(replay_data.observations)
-        predictions = self.policy._split_outputs(self.policy.streams(joint.view(n_members, -1, joint.shape[1])))
-
-        def per_member(tensor: th.Tensor) -> th.Tensor:
-            return tensor.view(n_members, -1, *tensor.shape[1:]).transpose(0, 1)
-
+        # One shared batch; each member's targets are masked by its own share of the data
+        predictions = self.policy.member_predictions(replay_data.observations)
         loss = self._masked_mse(
             predictions,
-            per_member(replay_data.actions.long().view(-1)),
-            per_member(replay_data.targets),
-            per_member(replay_data.target_mask),
+            replay_data.actions.long().view(-1, 1),
+            replay_data.targets.unsqueeze(1),
+            replay_data.target_mask.unsqueeze(1) & replay_data.member_mask.unsqueeze(2),
         )
         return loss, predictions
 

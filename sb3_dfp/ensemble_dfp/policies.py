@@ -6,6 +6,7 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import CombinedExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 
+from sb3_dfp.common.contract import as_float, as_int
 from sb3_dfp.common.torch_layers import DFPCnn
 from sb3_dfp.dfp.policies import DFPPolicy
 
@@ -51,6 +52,8 @@ class EnsembleDFPPolicy(DFPPolicy):
     See :class:`~sb3_dfp.dfp.policies.DFPPolicy` for the other parameters.
     """
 
+    ensemble = True
+
     def __init__(
         self,
         observation_space: spaces.Dict,
@@ -61,13 +64,9 @@ class EnsembleDFPPolicy(DFPPolicy):
         uncertainty_exploration: bool = True,
         **kwargs: Any,
     ):
-        if int(ensemble_size) != ensemble_size or ensemble_size < 2:
-            raise ValueError(f"ensemble_size must be an integer >= 2, got {ensemble_size}: use DFP for a single predictor.")
-        if min_prediction_scale < 0:
-            raise ValueError(f"min_prediction_scale (v_l) must be >= 0, got {min_prediction_scale}.")
         # Read by the network's construction in DFPPolicy.__init__
-        self.n_members = int(ensemble_size)
-        self.min_prediction_scale = float(min_prediction_scale)
+        self.n_members = as_int("ensemble_size (use DFP for a single predictor)", ensemble_size, minimum=2)
+        self.min_prediction_scale = as_float("min_prediction_scale (v_l)", min_prediction_scale, low=0.0)
         self.uncertainty_exploration = uncertainty_exploration
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
 

@@ -5,7 +5,7 @@ from typing import Any
 import gymnasium as gym
 from gymnasium import spaces
 
-from sb3_dfp.common.buffers import MEASUREMENTS_KEY
+from sb3_dfp.common.contract import MEASUREMENTS_KEY
 from sb3_dfp.common.wrappers import MeasurementWrapper
 from sb3_dfp.envs.mountain_car import MountainCarEnergyMeasurements
 

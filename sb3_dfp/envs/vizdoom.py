@@ -7,7 +7,7 @@ import numpy as np
 from gymnasium import spaces
 from PIL import Image
 
-from sb3_dfp.common.buffers import OBSERVATION_KEY
+from sb3_dfp.common.contract import OBSERVATION_KEY
 from sb3_dfp.common.wrappers import MeasurementWrapper
 
 HEALTH_GATHERING_IDS = ("VizdoomHealthGathering-v1", "VizdoomHealthGatheringSupreme-v1")
@@ -37,7 +37,15 @@ class VizdoomMeasurements(MeasurementWrapper):
         screen_size: int = 84,
     ):
         game_variables = env.observation_space["gamevariables"]  # type: ignore[index]
-        super().__init__(env, _game_variables, n_measurements=game_variables.shape[0], goal=goal, goal_space=goal_space)
+        # The env's own entries are replaced by the small screen alone
+        super().__init__(
+            env,
+            _game_variables,
+            n_measurements=game_variables.shape[0],
+            goal=goal,
+            goal_space=goal_space,
+            keep_observation=False,
+        )
         self.screen_size = screen_size
         screen_space = spaces.Box(0, 255, shape=(screen_size, screen_size, 1), dtype=np.uint8)
         assert isinstance(self.observation_space, spaces.Dict)
@@ -46,7 +54,7 @@ class VizdoomMeasurements(MeasurementWrapper):
     def _dict_observation(self, observation: Any, measurements: np.ndarray) -> dict[str, Any]:
         screen = Image.fromarray(observation["screen"]).convert("L")
         small = screen.resize((self.screen_size, self.screen_size), Image.Resampling.BILINEAR)
-        return super()._dict_observation(np.asarray(small)[:, :, None], measurements)
+        return {**super()._dict_observation(observation, measurements), OBSERVATION_KEY: np.asarray(small)[:, :, None]}
 
 
 def make_health_gathering(
