@@ -48,13 +48,14 @@ class RandomAgent:
 
 
 def health_at_episode_end(agent: BaseAlgorithm | RandomAgent, env: VecEnv, n_episodes: int) -> tuple[list[float], list[int]]:
-    """The health measurement of each episode's last observation, and the episode lengths (survival)."""
+    """The health at each episode's end (0 for a death), and the episode lengths (survival)."""
     healths = []
 
     def record(local_vars: dict[str, Any], global_vars: dict[str, Any]) -> None:
-        # ViZDoom's last observation of an episode is all zeros: read the one before it
+        # The last observation (sb3_dfp.envs.vizdoom.GameEpisodeEnd reads the game's own health)
         if local_vars["done"]:
-            healths.append(float(local_vars["observations"][MEASUREMENTS_KEY][local_vars["i"]][0]))
+            final_health = float(local_vars["info"]["terminal_observation"][MEASUREMENTS_KEY][0])
+            healths.append(max(final_health, 0.0))
 
     _, lengths = evaluate_policy(
         agent,  # type: ignore[arg-type]

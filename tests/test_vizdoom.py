@@ -1,6 +1,9 @@
 import gymnasium as gym
 import numpy as np
+import pytest
+import vizdoom
 from stable_baselines3.common.env_checker import check_env
+from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_dfp import DFP
 
@@ -33,3 +36,53 @@ def test_dfp_cnn_policy_runs_on_health_gathering_supreme():
     assert model.replay_buffer.size() == 300
     obs = model.get_env().reset()
     assert model.predict_future(obs).shape == (1, 4, 6, 1)
+
+
+def play_until_the_end(env: gym.Env, timeout: int) -> tuple[np.ndarray, bool, bool, int]:
+    """Do nothing (the first action) until the episode ends: the last measurements, the flags, the steps."""
+    env.unwrapped.game.set_episode_timeout(timeout)
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        obs, _, terminated, truncated, _ = env.step(0)
+        steps += 1
+        if terminated or truncated:
+            return obs["measurements"], terminated, truncated, steps
+
+
+def test_a_timeout_is_a_truncation_with_the_health_left():
+    env = gym.make("VizdoomDFP-HealthGathering-v1", frame_skip=4)
+    measurements, terminated, truncated, steps = play_until_the_end(env, timeout=60)
+    assert (terminated, truncated, steps) == (False, True, 15)
+    # ViZDoom's own last observation holds zeros: the health is the game's
+    assert measurements[0] == env.unwrapped.game.get_game_variable(vizdoom.GameVariable.HEALTH) > 50
+    env.close()
+
+
+def test_a_death_is_a_termination_with_the_dead_players_health():
+    env = gym.make("VizdoomDFP-HealthGathering-v1", frame_skip=4)
+    measurements, terminated, truncated, _ = play_until_the_end(env, timeout=100_000)
+    assert (terminated, truncated) == (True, False)
+    assert measurements[0] <= 0
+    env.close()
+
+
+def test_the_replay_buffer_masks_the_future_after_a_timeout():
+    def short_episodes() -> gym.Env:
+        env = gym.make("VizdoomDFP-HealthGathering-v1", frame_skip=4)
+        env.unwrapped.game.set_episode_timeout(60)
+        return env
+
+    model = DFP("CnnPolicy", make_vec_env(short_episodes, n_envs=1), learning_starts=1000, buffer_size=100)
+    model.learn(30)  # two episodes of 15 steps, no training
+    buffer = model.replay_buffer
+    assert buffer.timeouts[[14, 29], 0].tolist() == [1.0, 1.0] and buffer.dones[:30, 0].sum() == 2
+    health = buffer.observations["measurements"][:15, 0, 0]
+    final_health = buffer.next_observations["measurements"][14, 0, 0]
+    assert 50 < final_health <= health[-1]
+    # From the last step: the change to the health left at the timeout, then an unknown future
+    # (not health 0 repeated, as a death would be)
+    rows, envs = np.array([14, 10]), np.array([0, 0])
+    samples = buffer._get_samples(rows, envs, *buffer._find_episode_end(rows, envs))
+    assert samples.target_mask.tolist() == [[True] + [False] * 5, [True, True, True, False, False, False]]
+    assert samples.targets[0, 0, 0] == pytest.approx(final_health - health[14])

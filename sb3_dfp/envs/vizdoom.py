@@ -1,6 +1,6 @@
 """ViZDoom, the DFP paper's domain: health gathering with DFP measurements (extra ``[vizdoom]``)."""
 
-from typing import Any
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -15,6 +15,28 @@ HEALTH_GATHERING_IDS = ("VizdoomHealthGathering-v1", "VizdoomHealthGatheringSupr
 
 def _game_variables(observation: dict[str, np.ndarray], reward: float, info: dict[str, Any]) -> np.ndarray:
     return observation["gamevariables"]
+
+
+class GameEpisodeEnd(gym.Wrapper):
+    """
+    ViZDoom's episode ends made right for DFP. ViZDoom 1.3 reports a timeout as a termination *and*
+    a truncation, so SB3 would record no time-limit truncation and the replay buffer would treat
+    the timeout as the episode's end for good; and its last observation is all zeros (the episode's
+    state is gone), so the buffer would repeat health 0 after every episode the agent survives.
+    Here a death is a termination, a timeout a truncation only, and the last observation's game
+    variables are read from the game itself: the health at the timeout, or the dead player's (<= 0).
+
+    :param env: a ViZDoom gymnasium env
+    """
+
+    def step(self, action: Any) -> tuple[dict[str, np.ndarray], SupportsFloat, bool, bool, dict[str, Any]]:
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        if terminated or truncated:
+            game = self.env.unwrapped.game  # type: ignore[attr-defined]
+            terminated, truncated = game.is_player_dead(), not game.is_player_dead()
+            variables = [game.get_game_variable(variable) for variable in game.get_available_game_variables()]
+            observation = {**observation, "gamevariables": np.array(variables, dtype=np.float32)}
+        return observation, reward, terminated, truncated, info
 
 
 class VizdoomMeasurements(MeasurementWrapper):
@@ -39,7 +61,7 @@ class VizdoomMeasurements(MeasurementWrapper):
         game_variables = env.observation_space["gamevariables"]  # type: ignore[index]
         # The env's own entries are replaced by the small screen alone
         super().__init__(
-            env,
+            GameEpisodeEnd(env),
             _game_variables,
             n_measurements=game_variables.shape[0],
             goal=goal,
