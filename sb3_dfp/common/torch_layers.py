@@ -123,16 +123,11 @@ class PredictionStreams(nn.Module):
         self.action = EnsembleLinear(n_members, sizes[-1], n_actions * n_outputs)
 
     def _hidden_features(self, joint: th.Tensor) -> th.Tensor:
-        if joint.dim() == 2:
-            # One batch for all members
-            return self.hidden(joint.expand(2 * self.n_members, *joint.shape))
-        # One batch per member, for both of its streams
-        return self.hidden(joint.repeat(2, 1, 1))
+        return self.hidden(joint.expand(2 * self.n_members, *joint.shape))
 
     def forward(self, joint: th.Tensor) -> th.Tensor:
         """
-        :param joint: the joint vector, shape (batch, joint_dim), or (n_members, batch, joint_dim)
-            to give each member its own batch
+        :param joint: the joint vector, shape (batch, joint_dim)
         :return: predictions of shape (batch, n_members, n_actions, n_outputs)
         """
         features = self._hidden_features(joint)
