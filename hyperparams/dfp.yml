@@ -76,3 +76,12 @@ VizdoomDFP-HealthGathering-v1:
   env_kwargs:
     frame_skip: 4
   measurement_scales: [30.0]
+
+# Three measurements, [ammo, health, kills], goals drawn per episode in [0, 1]^3 (the env's
+# default); the targets scaled as the DFP paper's (ammo / 7.5, health / 30, kills / 1)
+VizdoomDFP-DefendTheCenter-v1:
+  n_timesteps: !!float 5e4
+  policy: 'CnnPolicy'
+  env_kwargs:
+    frame_skip: 4
+  measurement_scales: [7.5, 30.0, 1.0]

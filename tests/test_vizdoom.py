@@ -36,6 +36,10 @@ def test_dfp_cnn_policy_runs_on_health_gathering_supreme():
     assert model.replay_buffer.size() == 300
     obs = model.get_env().reset()
     assert model.predict_future(obs).shape == (1, 4, 6, 1)
+    # The env's own channel-last screen is transposed as SB3 does (evaluate_policy on a fresh env)
+    raw, _ = gym.make("VizdoomDFP-HealthGatheringSupreme-v1", frame_skip=4).reset(seed=0)
+    assert raw["observation"].shape == (84, 84, 1)
+    assert model.predict(raw, deterministic=True)[0] in range(4)
 
 
 def play_until_the_end(env: gym.Env, timeout: int) -> tuple[np.ndarray, bool, bool, int]:
@@ -86,3 +90,21 @@ def test_the_replay_buffer_masks_the_future_after_a_timeout():
     samples = buffer._get_samples(rows, envs, *buffer._find_episode_end(rows, envs))
     assert samples.target_mask.tolist() == [[True] + [False] * 5, [True, True, True, False, False, False]]
     assert samples.targets[0, 0, 0] == pytest.approx(final_health - health[14])
+
+
+def test_defend_the_center_measures_ammo_health_and_kills():
+    env = gym.make("VizdoomDFP-DefendTheCenter-v1", frame_skip=4)
+    obs, _ = env.reset(seed=0)
+    assert obs["measurements"].tolist() == [26.0, 100.0, 0.0]
+    # Goals drawn per episode in [0, 1]^3
+    goals = np.array([env.reset()[0]["goal"] for _ in range(3)])
+    assert goals.shape == (3, 3) and 0 <= goals.min() and goals.max() <= 1 and len(np.unique(goals)) == 9
+    ammo_left = []
+    for action in range(env.action_space.n):
+        env.reset(seed=0)
+        for _ in range(8):
+            obs, *_ = env.step(action)
+        ammo_left.append(obs["measurements"][0])
+    # One action shoots
+    assert min(ammo_left) < 26 and max(ammo_left) == 26
+    env.close()

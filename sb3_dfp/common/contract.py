@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from stable_baselines3.common.preprocessing import is_image_space
 
 MEASUREMENTS_KEY = "measurements"
 GOAL_KEY = "goal"
@@ -206,9 +207,11 @@ def check_observation(observation: Any, observation_space: spaces.Dict) -> None:
     batch_sizes: set[int | None] = set()
     for key, space in observation_space.spaces.items():
         shape = np.shape(observation[key])
-        if shape == space.shape:
+        # SB3 transposes channel-last images to the channels-first space (VecTransposeImage)
+        expected = [space.shape, (*space.shape[1:], space.shape[0])] if is_image_space(space) else [space.shape]
+        if shape in expected:
             batch_sizes.add(None)
-        elif shape[1:] == space.shape:
+        elif shape[1:] in expected:
             batch_sizes.add(shape[0])
         else:
             raise ValueError(

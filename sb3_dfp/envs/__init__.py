@@ -18,4 +18,6 @@ for _scenario in ("HealthGathering", "HealthGatheringSupreme"):
         kwargs={"env_id": f"Vizdoom{_scenario}-v1"},
     )
 
+gym.register("VizdoomDFP-DefendTheCenter-v1", entry_point="sb3_dfp.envs.vizdoom:make_defend_the_center")
+
 __all__ = ["MountainCarEnergyMeasurements", "MountainCarMeasure", "MountainCarMeasurements"]

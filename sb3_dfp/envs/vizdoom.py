@@ -11,6 +11,8 @@ from sb3_dfp.common.contract import OBSERVATION_KEY
 from sb3_dfp.common.wrappers import MeasurementWrapper
 
 HEALTH_GATHERING_IDS = ("VizdoomHealthGathering-v1", "VizdoomHealthGatheringSupreme-v1")
+# defend_the_center's own game variables, and the kill count added for DFP
+DEFEND_THE_CENTER_VARIABLES = "{ AMMO2 HEALTH KILLCOUNT }"
 
 
 def _game_variables(observation: dict[str, np.ndarray], reward: float, info: dict[str, Any]) -> np.ndarray:
@@ -96,8 +98,31 @@ def make_health_gathering(
     """
     if env_id not in HEALTH_GATHERING_IDS:
         raise ValueError(f"Unknown health gathering env {env_id!r}: choose among {HEALTH_GATHERING_IDS}.")
+    _register_vizdoom()
+    return VizdoomMeasurements(gym.make(env_id, **kwargs), goal=goal, goal_space=goal_space, screen_size=screen_size)
+
+
+def make_defend_the_center(
+    goal: tuple[float, ...] | None = None,
+    goal_space: str | None = "pos",
+    screen_size: int = 84,
+    **kwargs: Any,
+) -> gym.Env:
+    """
+    ViZDoom's defend_the_center for DFP, with three measurements, [ammo, health, kills] (the kill
+    count is added to the scenario's game variables), and by default a goal drawn per episode in
+    [0, 1]^3, so that one model serves any goal: registered as ``VizdoomDFP-DefendTheCenter-v1``.
+
+    :param kwargs: passed to the ViZDoom env (``frame_skip``...)
+    See :class:`VizdoomMeasurements` for the other parameters.
+    """
+    _register_vizdoom()
+    env = gym.make("VizdoomDefendCenter-v1", available_game_variables=DEFEND_THE_CENTER_VARIABLES, **kwargs)
+    return VizdoomMeasurements(env, goal=goal, goal_space=goal_space, screen_size=screen_size)
+
+
+def _register_vizdoom() -> None:
     try:
         import vizdoom.gymnasium_wrapper  # noqa: F401 (registers the ViZDoom envs)
     except ImportError as error:
         raise ImportError("ViZDoom is an optional extra: pip install 'sb3-dfp[vizdoom]'") from error
-    return VizdoomMeasurements(gym.make(env_id, **kwargs), goal=goal, goal_space=goal_space, screen_size=screen_size)
