@@ -208,7 +208,8 @@ def check_observation(observation: Any, observation_space: spaces.Dict) -> None:
     for key, space in observation_space.spaces.items():
         shape = np.shape(observation[key])
         # SB3 transposes channel-last images to the channels-first space (VecTransposeImage)
-        expected = [space.shape, (*space.shape[1:], space.shape[0])] if is_image_space(space) else [space.shape]
+        own_shape = space.shape or ()
+        expected = [own_shape, (*own_shape[1:], own_shape[0])] if is_image_space(space) else [own_shape]
         if shape in expected:
             batch_sizes.add(None)
         elif shape[1:] in expected:
