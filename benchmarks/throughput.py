@@ -78,15 +78,19 @@ def steps_per_second(make_contender: Callable[[int], BaseAlgorithm], steps: int,
     return steps / (time.perf_counter() - start)
 
 
-def collection_only(seed: int) -> BaseAlgorithm:
-    """DFP's loop without gradient steps: acting, stepping and storing only."""
-    model = make_dfp(seed)
-    model.gradient_steps = 0
-    return model
+def collection_only(make_contender: Callable[[int], BaseAlgorithm]) -> Callable[[int], BaseAlgorithm]:
+    """The contender's loop without gradient steps: acting, stepping and storing only."""
+
+    def make(seed: int) -> BaseAlgorithm:
+        model = make_contender(seed)
+        model.gradient_steps = 0  # type: ignore[attr-defined]
+        return model
+
+    return make
 
 
-def sampling_microseconds(n_samples: int = 2000) -> dict[str, float]:
-    """Time to sample a batch of 128 from a full buffer of 10000 MountainCar transitions."""
+def sampling_microseconds(batch_size: int, n_samples: int = 2000) -> dict[str, float]:
+    """Time to sample a batch from a full buffer of 10000 MountainCar transitions."""
     model = make_dfp(0)
     model.learn(10_000)
     ours = model.replay_buffer
@@ -99,7 +103,7 @@ def sampling_microseconds(n_samples: int = 2000) -> dict[str, float]:
     for name, buffer in (("MultiHorizonReplayBuffer", ours), ("DictReplayBuffer (SB3)", theirs)):
         start = time.perf_counter()
         for _ in range(n_samples):
-            buffer.sample(128)
+            buffer.sample(batch_size)
         timings[name] = (time.perf_counter() - start) / n_samples * 1e6
     return timings
 
@@ -119,7 +123,8 @@ def main() -> None:
         "EnsembleDFP (thesis network)": lambda seed: make_dfp(seed, algorithm=EnsembleDFP),
         "EnsembleDFP (DQN-sized)": lambda seed: make_dfp(seed, DFP_SMALL_NET, algorithm=EnsembleDFP),
         "QR-DQN (zoo's DQN settings)": lambda seed: make_dqn(seed, QRDQN),
-        "DFP collection only (ceiling)": collection_only,
+        "DFP collection only (ceiling)": collection_only(make_dfp),
+        "DQN collection only": collection_only(make_dqn),
     }
     results: dict[str, list[float]] = {name: [] for name in contenders}
     for round_index in range(args.repeats):
@@ -133,10 +138,15 @@ def main() -> None:
     for name, median in medians.items():
         dfp_name = "DFP (DQN-sized network)" if "DQN-sized" in name else "DFP (thesis network)"
         versus_dfp = f"{median / medians[dfp_name]:>7.2f}" if name.startswith("EnsembleDFP") else ""
+        if name == "DFP collection only (ceiling)":
+            versus_dfp = f"{median / medians['DQN collection only']:>7.2f} x DQN's collection"
         print(f"{name:<30} {median:>17.0f} {median / baseline:>7.2f} {versus_dfp}")
     print()
-    for name, microseconds in sampling_microseconds().items():
-        print(f"sample(128), {name:<26} {microseconds:>7.0f} us")
+    for batch_size in (128, 256):
+        timings = sampling_microseconds(batch_size)
+        for name, microseconds in timings.items():
+            print(f"sample({batch_size}), {name:<26} {microseconds:>7.0f} us")
+        print(f"sample({batch_size}), ratio {timings['MultiHorizonReplayBuffer'] / timings['DictReplayBuffer (SB3)']:>22.2f}")
 
 
 if __name__ == "__main__":

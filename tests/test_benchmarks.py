@@ -117,6 +117,24 @@ def test_vizdoom_benchmark_random_policy(tmp_path):
 @pytest.mark.slow
 def test_throughput_benchmark_reports_every_contender(tmp_path):
     output = run_script("throughput.py", "--steps", "1200", "--repeats", "1", folder=tmp_path)
-    for name in ("DQN (zoo", "DFP (thesis network)", "DFP (shipped entry)", "EnsembleDFP (DQN-sized)", "DFP collection"):
+    names = (
+        "DQN (zoo",
+        "DFP (thesis network)",
+        "DFP (shipped entry)",
+        "EnsembleDFP (DQN-sized)",
+        "DFP collection",
+        "DQN collection",
+    )
+    for name in names:
         assert f"round 1: {name}" in output
-    assert "sample(128), MultiHorizonReplayBuffer" in output
+    assert "sample(128), MultiHorizonReplayBuffer" in output and "sample(256), ratio" in output
+    assert "x DQN's collection" in output
+
+
+def test_update_efficiency_benchmark_reports_the_achieved_fraction(tmp_path):
+    output = run_script("update_efficiency.py", "--steps", "5", folder=tmp_path)
+    rows = [line for line in output.splitlines() if line.startswith(("DFP", "EnsembleDFP"))]
+    assert len(rows) == 3
+    for row in rows:
+        achieved = float(row.split()[-2].rstrip("%"))
+        assert 1 <= achieved <= 100

@@ -77,6 +77,11 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         # (their zero pages were never written, so this frees them before they cost memory)
         self.next_observations = {MEASUREMENTS_KEY: self.next_observations[MEASUREMENTS_KEY]}
         self.min_horizon = as_int("min_horizon", min_horizon, minimum=1)
+        # Episode bookkeeping per env, as SB3's HerReplayBuffer keeps it: for every row, how many
+        # rows after it its episode's last row is (-1 while the episode is open), written when the
+        # episode ends, so that sampling needs no look-ahead over the stored dones
+        self.rows_to_episode_end = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int32)
+        self._episode_lengths = np.zeros(self.n_envs, dtype=np.int64)
         self.mask_after_termination = mask_after_termination
         # How many rows after a sampled one are looked at to find its episode's end
         self._window = max(self.future_steps[-1], self.min_horizon)
@@ -96,7 +101,20 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
                     f"A non-finite measurement reached the replay buffer in the {name}: {measurements}. "
                     "Make the measurement function return finite values (clip them or replace NaN)."
                 )
+        row = self.pos
         super().add(obs, next_obs, action, reward, done, infos)
+        self.rows_to_episode_end[row] = -1
+        self._episode_lengths += 1
+        self._end_episodes(row, np.flatnonzero(done))
+
+    def _end_episodes(self, last_row: int, env_indices: np.ndarray) -> None:
+        """Record that the episodes of ``env_indices`` end at ``last_row``, for each of their stored rows."""
+        for env_index in env_indices:
+            # (an episode longer than the buffer has lost its first rows)
+            length = min(int(self._episode_lengths[env_index]), self.buffer_size)
+            steps_to_end = np.arange(length - 1, -1, -1)
+            self.rows_to_episode_end[(last_row - steps_to_end) % self.buffer_size, env_index] = steps_to_end
+        self._episode_lengths[env_indices] = 0
 
     def truncate_last_trajectory(self) -> None:
         """
@@ -112,6 +130,7 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         open_episode = self.dones[last] == 0
         self.dones[last, open_episode] = 1.0
         self.timeouts[last, open_episode] = 1.0
+        self._end_episodes(last, np.flatnonzero(open_episode))
 
     def sample(self, batch_size: int, env: VecNormalize | None = None) -> MultiHorizonReplayBufferSamples:  # type: ignore[override]
         """
@@ -146,15 +165,12 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
     def _find_episode_end(self, rows: np.ndarray, env_indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """
         :return: for each sampled row, how many rows after it its episode's last stored row is
-            (``self._window`` when no end is within the window), and how many rows of its env
-            have been written from it on (itself included)
+            (``self._window`` when the episode is still open or ends later than that), and how
+            many rows of its env have been written from it on (itself included)
         """
-        # Rows newer than a sampled one, up to the write position (older data lies beyond it;
-        # an episode end found there is past ``n_written``, where every target is masked anyway)
         n_written = (self.pos - 1 - rows) % self.buffer_size + 1
-        window_rows = (rows[:, None] + np.arange(self._window)) % self.buffer_size
-        ends = self.dones[window_rows, env_indices[:, None]] > 0
-        episode_end = np.where(ends.any(axis=1), ends.argmax(axis=1), self._window)
+        rows_to_end = self.rows_to_episode_end[rows, env_indices]
+        episode_end = np.where(rows_to_end >= 0, np.minimum(rows_to_end, self._window), self._window)
         return episode_end, n_written
 
     def _get_samples(  # type: ignore[override]
