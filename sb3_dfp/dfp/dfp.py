@@ -344,6 +344,8 @@ class DFP(OffPolicyAlgorithm):
         super().load_replay_buffer(path, truncate_last_traj)
         if not isinstance(self.replay_buffer, MultiHorizonReplayBuffer):
             raise ValueError(f"DFP needs a MultiHorizonReplayBuffer, the file holds a {type(self.replay_buffer).__name__}.")
+        if not hasattr(self.replay_buffer, "rows_to_episode_end"):
+            raise ValueError("The replay buffer was saved by sb3-dfp 0.1.0 before its episode bookkeeping: collect a new one.")
         if self.replay_buffer.n_envs != self.n_envs:
             raise ValueError(
                 f"The replay buffer was collected with {self.replay_buffer.n_envs} envs, the model has {self.n_envs}: "
