@@ -24,6 +24,12 @@ check-codestyle:
 	ruff check ${LINT_PATHS}
 	ruff format --check ${LINT_PATHS}
 
+# The documentation site, warnings as errors, and its examples run as doctests
+docs:
+	python docs/map_pictures.py
+	sphinx-build -W --keep-going -q -b html docs docs/_build/html
+	sphinx-build -W --keep-going -q -b doctest docs docs/_build/doctest
+
 commit-checks: format type lint pytest
 
-.PHONY: pytest pytest-fast type lint format check-codestyle commit-checks
+.PHONY: pytest pytest-fast type lint format check-codestyle docs commit-checks

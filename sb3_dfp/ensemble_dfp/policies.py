@@ -49,6 +49,7 @@ class EnsembleDFPPolicy(DFPPolicy):
     :param min_prediction_scale: the thesis' v_l, see :func:`most_uncertain_action`
     :param uncertainty_exploration: explore by the most uncertain action (the thesis); if False,
         by the ordinary goal-directed policy, as DFP does
+
     See :class:`~sb3_dfp.dfp.policies.DFPPolicy` for the other parameters.
     """
 

@@ -51,7 +51,7 @@ class MountainCarMeasure(Measure):
         """
         The measurements of any states (arrays of the same shape), for pictures of the policy.
 
-        :return: shape (*position.shape, n_measurements)
+        :return: shape ``(*position.shape, n_measurements)``
         """
         values = {
             "position": position,

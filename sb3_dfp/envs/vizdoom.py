@@ -94,6 +94,7 @@ def make_health_gathering(
 
     :param env_id: ``VizdoomHealthGathering-v1`` or ``VizdoomHealthGatheringSupreme-v1``
     :param kwargs: passed to the ViZDoom env (``frame_skip``, ``max_buttons_pressed``...)
+
     See :class:`VizdoomMeasurements` for the other parameters.
     """
     if env_id not in HEALTH_GATHERING_IDS:
@@ -114,6 +115,7 @@ def make_defend_the_center(
     [0, 1]^3, so that one model serves any goal: registered as ``VizdoomDFP-DefendTheCenter-v1``.
 
     :param kwargs: passed to the ViZDoom env (``frame_skip``...)
+
     See :class:`VizdoomMeasurements` for the other parameters.
     """
     _register_vizdoom()
