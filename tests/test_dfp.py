@@ -343,5 +343,9 @@ def test_loss_is_the_mse_of_the_taken_action_over_unmasked_targets(n_members):
                     scaled_target = targets[b, 0, k].numpy() / scales
                     errors += list((predictions[b, member, actions[b, 0], k].numpy() - scaled_target) ** 2)
         total += np.mean(errors)
-    loss = model._masked_mse(predictions, actions, targets, mask)
+    # The predictions of the actions taken, with the copies' dimension only where there are several
+    taken = predictions[th.arange(batch), :, actions[:, 0]]
+    if n_members == 1:
+        taken, targets, mask = taken[:, 0], targets[:, 0], mask[:, 0]
+    loss = model._masked_mse(taken, targets, mask)
     assert loss.item() == pytest.approx(total, rel=1e-5)

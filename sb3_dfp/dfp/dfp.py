@@ -2,7 +2,7 @@ import io
 import pathlib
 import warnings
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -12,7 +12,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
 from stable_baselines3.common.utils import FloatSchedule, LinearSchedule
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
@@ -362,43 +362,28 @@ class DFP(OffPolicyAlgorithm):
     def _sample_replay(self, batch_size: int) -> MultiHorizonReplayBufferSamples:
         return self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
 
-    def _loss_and_predictions(self, replay_data: MultiHorizonReplayBufferSamples) -> tuple[th.Tensor, th.Tensor]:
-        """
-        :return: the loss on a sampled batch, and the predictions (batch, n_members, n_actions,
-            n_future_steps, n_measurements) it was computed from
-        """
-        predictions = self.policy.member_predictions(replay_data.observations)
-        loss = self._masked_mse(
-            predictions,
-            replay_data.actions.long().view(-1, 1),
-            replay_data.targets.unsqueeze(1),
-            replay_data.target_mask.unsqueeze(1),
-        )
-        return loss, predictions
-
     def _prediction_loss(self, replay_data: MultiHorizonReplayBufferSamples) -> tuple[th.Tensor, dict[str, float]]:
         """
         :return: the loss on a sampled batch, and statistics to log (as ``train/<name>``)
         """
-        loss, _ = self._loss_and_predictions(replay_data)
-        return loss, {}
+        predictions = self.policy(replay_data.observations)
+        taken = predictions[th.arange(len(predictions)), replay_data.actions.long().flatten()]
+        return self._masked_mse(taken, replay_data.targets, replay_data.target_mask), {}
 
-    def _masked_mse(self, predictions: th.Tensor, actions: th.Tensor, targets: th.Tensor, mask: th.Tensor) -> th.Tensor:
+    def _masked_mse(self, taken: th.Tensor, targets: th.Tensor, mask: th.Tensor) -> th.Tensor:
         """
-        Mean squared error of the predictions for the actions taken, over the unmasked targets,
-        summed over ensemble members (each member learns as one DFP would).
+        Mean squared error of the predictions for the actions taken, over the unmasked targets, in
+        scaled units. Extra dimensions between the batch and the offsets (copies of the predictor)
+        are averaged each on its own, then summed: each copy learns as one DFP would.
 
-        :param predictions: (batch, n_members, n_actions, n_future_steps, n_measurements)
-        :param actions: (batch, n_members or 1), the action taken
-        :param targets: raw targets, (batch, n_members or 1, n_future_steps, n_measurements)
-        :param mask: (batch, n_members or 1, n_future_steps)
+        :param taken: (batch, *copies, n_future_steps, n_measurements)
+        :param targets: raw targets, broadcastable to ``taken``
+        :param mask: (batch, *copies, n_future_steps), broadcastable to ``taken`` without its last dimension
         """
-        batch_size, n_members = predictions.shape[:2]
-        index = actions.expand(batch_size, n_members)[:, :, None, None, None]
-        taken = predictions.gather(2, index.expand(-1, -1, 1, *predictions.shape[3:])).squeeze(2)
         squared_errors = th.where(mask[..., None], (taken - targets / self.policy.scales) ** 2, 0.0)
-        n_targets = mask.expand(batch_size, n_members, -1).sum().clamp(min=1) / n_members * self.policy.n_measurements
-        return squared_errors.sum() / n_targets
+        mask = mask.expand(taken.shape[:-1])
+        counts = mask.sum(dim=(0, mask.dim() - 1)).clamp(min=1) * taken.shape[-1]
+        return (squared_errors.sum(dim=(0, -2, -1)) / counts).sum()
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         # Switch to train mode (this affects batch norm / dropout)
@@ -465,15 +450,15 @@ class DFP(OffPolicyAlgorithm):
         :return: shape (n_envs, n_actions, len(future_steps), n_measurements), without the
             first dimension for the observation of a single env
         """
-        return self._predictions_in_units(observation, every_member=False)
+        return self._in_measurement_units(observation, self.policy)
 
-    def _predictions_in_units(self, observation: dict[str, np.ndarray], every_member: bool) -> np.ndarray:
+    def _in_measurement_units(
+        self, observation: dict[str, np.ndarray], predict: Callable[[PyTorchObs], th.Tensor]
+    ) -> np.ndarray:
+        """``predict``'s (scaled) predictions for an observation, in measurement units, as a numpy array."""
         obs_tensor, vectorized = self.policy.obs_to_tensor(observation)
         with th.no_grad():
-            predictions = self.policy.member_predictions(obs_tensor)
-            if not every_member:
-                predictions = predictions.mean(dim=1)
-            predictions_in_units = (predictions * self.policy.scales).cpu().numpy()
+            predictions_in_units = (predict(obs_tensor) * self.policy.scales).cpu().numpy()
         return predictions_in_units if vectorized else predictions_in_units[0]
 
     def learn(

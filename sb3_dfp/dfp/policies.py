@@ -80,8 +80,7 @@ class DFPPolicy(BasePolicy):
 
     observation_space: spaces.Dict
     action_space: spaces.Discrete
-    # Number of replicated prediction streams, and whether this is an ensemble's policy (see EnsembleDFPPolicy)
-    n_members = 1
+    # Whether this is an ensemble's policy: DFP and EnsembleDFP refuse each other's policies
     ensemble: ClassVar[bool] = False
     default_features_extractor_class: ClassVar[type[BaseFeaturesExtractor]] = FlattenExtractor
     # Buffers holding the constructor's temporal coefficients and measurement scales
@@ -184,19 +183,23 @@ class DFPPolicy(BasePolicy):
         # An empty module passes its input on
         joint_dim += self.measurement_arch[-1] if self.measurement_arch else self.n_measurements
         joint_dim += self.goal_arch[-1] if self.goal_arch else goal_dim
-        self.streams = PredictionStreams(
-            joint_dim,
-            self.stream_arch,
-            n_actions=int(self.action_space.n),
-            n_outputs=self.n_future_steps * self.n_measurements,
-            n_members=self.n_members,
-            activation_fn=self.activation_fn,
-        )
+        self.streams = self._make_streams(joint_dim)
         # Constructor arguments, not weights: kept out of the state dict
         self.register_buffer("temporal", th.tensor(self.temporal_coefficients), persistent=False)
         self.register_buffer("scales", th.tensor(self.measurement_scales), persistent=False)
         self.register_buffer("input_scales", th.tensor(self.measurement_input_scales), persistent=False)
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
+
+    def _make_streams(self, joint_dim: int, n_copies: int = 1) -> PredictionStreams:
+        """The expectation and action streams on the joint vector (one set of them for DFP)."""
+        return PredictionStreams(
+            joint_dim,
+            self.stream_arch,
+            n_actions=int(self.action_space.n),
+            n_outputs=self.n_future_steps * self.n_measurements,
+            n_members=n_copies,
+            activation_fn=self.activation_fn,
+        )
 
     def _joint(self, obs: PyTorchObs) -> th.Tensor:
         """The input modules' outputs, concatenated."""
@@ -219,25 +222,21 @@ class DFPPolicy(BasePolicy):
         return super().obs_to_tensor(observation)
 
     def _split_outputs(self, outputs: th.Tensor) -> th.Tensor:
+        """(batch, copies, n_actions, outputs) -> (batch, copies, n_actions, n_future_steps, n_measurements)"""
         return outputs.view(*outputs.shape[:3], self.n_future_steps, self.n_measurements)
 
-    def member_predictions(self, obs: PyTorchObs) -> th.Tensor:
-        """
-        Predicted changes of the (scaled) measurements by every ensemble member.
-
-        :param obs: Observation
-        :return: shape (batch, n_members, n_actions, n_future_steps, n_measurements)
-        """
-        return self._split_outputs(self.streams(self._joint(obs)))
+    def _combine(self, predictions: th.Tensor) -> th.Tensor:
+        """The prediction from the streams' copies, (batch, copies, ...) -> (batch, ...): DFP has one."""
+        return predictions[:, 0]
 
     def forward(self, obs: PyTorchObs) -> th.Tensor:
         """
-        Predicted changes of the (scaled) measurements, the mean over ensemble members.
+        Predicted changes of the (scaled) measurements for every action.
 
         :param obs: Observation
         :return: shape (batch, n_actions, n_future_steps, n_measurements)
         """
-        return self.member_predictions(obs).mean(dim=1)
+        return self._combine(self._split_outputs(self.streams(self._joint(obs))))
 
     def set_training_mode(self, mode: bool) -> None:
         # Called before every action and every update: skip walking the modules when nothing changes
@@ -246,8 +245,8 @@ class DFPPolicy(BasePolicy):
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         assert isinstance(observation, dict)
-        # The goal-weighted argmax of the (member mean) predictions, from the action stream alone
-        action_stream = self._split_outputs(self.streams.action_stream(self._joint(observation))).mean(dim=1)
+        # The goal-weighted argmax of the predictions, from the action stream alone
+        action_stream = self._combine(self._split_outputs(self.streams.action_stream(self._joint(observation))))
         return goal_objective(action_stream, observation[GOAL_KEY].float(), self.temporal).argmax(dim=1)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:

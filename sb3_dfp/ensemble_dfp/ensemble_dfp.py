@@ -95,22 +95,16 @@ class EnsembleDFP(DFP):
                 "at load: keep it, or train a new model."
             )
 
-    def _loss_and_predictions(self, replay_data: MultiHorizonReplayBufferSamples) -> tuple[th.Tensor, th.Tensor]:
-        if not (self.bootstrap and isinstance(replay_data, BootstrapReplayBufferSamples)):
-            return super()._loss_and_predictions(replay_data)
-        # One shared batch; each member's targets are masked by its own share of the data
-        predictions = self.policy.member_predictions(replay_data.observations)
-        loss = self._masked_mse(
-            predictions,
-            replay_data.actions.long().view(-1, 1),
-            replay_data.targets.unsqueeze(1),
-            replay_data.target_mask.unsqueeze(1) & replay_data.member_mask.unsqueeze(2),
-        )
-        return loss, predictions
-
     def _prediction_loss(self, replay_data: MultiHorizonReplayBufferSamples) -> tuple[th.Tensor, dict[str, float]]:
-        loss, predictions = self._loss_and_predictions(replay_data)
-        # The members' disagreement, in scaled units: it fades as they learn
+        # One shared batch; each member learns as one DFP would (on its own share with bootstrap)
+        predictions = self.policy.member_predictions(replay_data.observations)
+        index = replay_data.actions.long().view(-1, 1, 1, 1, 1).expand(-1, self.ensemble_size, 1, *predictions.shape[3:])
+        taken = predictions.gather(2, index).squeeze(2)
+        mask = replay_data.target_mask.unsqueeze(1)
+        if self.bootstrap and isinstance(replay_data, BootstrapReplayBufferSamples):
+            mask = mask & replay_data.member_mask.unsqueeze(2)
+        loss = self._masked_mse(taken, replay_data.targets.unsqueeze(1), mask)
+        # The members' disagreement on the same states, in scaled units: it fades as they learn
         return loss, {"ensemble_variance": predictions.detach().var(dim=1, unbiased=False).mean().item()}
 
     def predict_member_futures(self, observation: dict[str, np.ndarray]) -> np.ndarray:
@@ -121,4 +115,4 @@ class EnsembleDFP(DFP):
         :return: shape (n_envs, ensemble_size, n_actions, len(future_steps), n_measurements),
             without the first dimension for the observation of a single env
         """
-        return self._predictions_in_units(observation, every_member=True)
+        return self._in_measurement_units(observation, self.policy.member_predictions)

@@ -7,7 +7,7 @@ from stable_baselines3.common.torch_layers import CombinedExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 
 from sb3_dfp.common.contract import as_float, as_int
-from sb3_dfp.common.torch_layers import DFPCnn
+from sb3_dfp.common.torch_layers import DFPCnn, PredictionStreams
 from sb3_dfp.dfp.policies import DFPPolicy
 
 ArrayOrTensor = TypeVar("ArrayOrTensor", np.ndarray, th.Tensor)
@@ -66,10 +66,27 @@ class EnsembleDFPPolicy(DFPPolicy):
         **kwargs: Any,
     ):
         # Read by the network's construction in DFPPolicy.__init__
-        self.n_members = as_int("ensemble_size (use DFP for a single predictor)", ensemble_size, minimum=2)
+        self.ensemble_size = as_int("ensemble_size (use DFP for a single predictor)", ensemble_size, minimum=2)
         self.min_prediction_scale = as_float("min_prediction_scale (v_l)", min_prediction_scale, low=0.0)
         self.uncertainty_exploration = uncertainty_exploration
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+
+    def _make_streams(self, joint_dim: int, n_copies: int = 1) -> PredictionStreams:
+        # One copy of both streams per member, run as batched layers
+        return super()._make_streams(joint_dim, n_copies=self.ensemble_size)
+
+    def _combine(self, predictions: th.Tensor) -> th.Tensor:
+        # The members' mean
+        return predictions.mean(dim=1)
+
+    def member_predictions(self, obs: PyTorchObs) -> th.Tensor:
+        """
+        Predicted changes of the (scaled) measurements by every member.
+
+        :param obs: Observation
+        :return: shape (batch, ensemble_size, n_actions, n_future_steps, n_measurements)
+        """
+        return self._split_outputs(self.streams(self._joint(obs)))
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         if deterministic or not self.uncertainty_exploration:
@@ -79,7 +96,7 @@ class EnsembleDFPPolicy(DFPPolicy):
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.update(
-            ensemble_size=self.n_members,
+            ensemble_size=self.ensemble_size,
             min_prediction_scale=self.min_prediction_scale,
             uncertainty_exploration=self.uncertainty_exploration,
         )
