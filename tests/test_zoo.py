@@ -57,6 +57,14 @@ def test_train_then_enjoy_with_the_default_hyperparameters(tmp_path):
     assert list((tmp_path / "videos").glob("*.mp4"))
 
 
+def test_any_discrete_env_trains_from_an_entry_with_only_policy_and_budget(tmp_path):
+    # No env_wrapper: the zoo builds a VecEnv of plain observations, and DFP measures its return
+    (tmp_path / "conf.yml").write_text("Acrobot-v1:\n  policy: 'MlpPolicy'\n  n_timesteps: 600\n  learning_rate: 1e-3\n")
+    zoo("train", "--algo", "dfp", "--env", "Acrobot-v1", "-c", "conf.yml", *FAST, folder=tmp_path)
+    model = DFP.load(tmp_path / "logs" / "dfp" / "Acrobot-v1_1" / "Acrobot-v1.zip")
+    assert model.observation_space["measurements"].shape == (1,) and model.lr_schedule(1.0) == pytest.approx(1e-3)
+
+
 def test_enjoy_and_record_video_act_greedily(monkeypatch):
     from sb3_dfp import zoo as dfp_zoo
 
