@@ -124,6 +124,7 @@ def main() -> None:
         "EnsembleDFP (DQN-sized)": lambda seed: make_dfp(seed, DFP_SMALL_NET, algorithm=EnsembleDFP),
         "QR-DQN (zoo's DQN settings)": lambda seed: make_dqn(seed, QRDQN),
         "DFP collection only (ceiling)": collection_only(make_dfp),
+        "DFP collection only, DQN-sized": collection_only(lambda seed: make_dfp(seed, DFP_SMALL_NET)),
         "DQN collection only": collection_only(make_dqn),
     }
     results: dict[str, list[float]] = {name: [] for name in contenders}
@@ -138,7 +139,7 @@ def main() -> None:
     for name, median in medians.items():
         dfp_name = "DFP (DQN-sized network)" if "DQN-sized" in name else "DFP (thesis network)"
         versus_dfp = f"{median / medians[dfp_name]:>7.2f}" if name.startswith("EnsembleDFP") else ""
-        if name == "DFP collection only (ceiling)":
+        if name.startswith("DFP collection only"):
             versus_dfp = f"{median / medians['DQN collection only']:>7.2f} x DQN's collection"
         print(f"{name:<30} {median:>17.0f} {median / baseline:>7.2f} {versus_dfp}")
     print()
