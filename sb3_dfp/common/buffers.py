@@ -83,7 +83,8 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         self.rows_to_episode_end = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int32)
         self._episode_lengths = np.zeros(self.n_envs, dtype=np.int64)
         self.mask_after_termination = mask_after_termination
-        # How many rows after a sampled one are looked at to find its episode's end
+        # Episode ends further than this from a sampled row are reported this far: past every
+        # offset and min_horizon, which is all the targets need
         self._window = max(self.future_steps[-1], self.min_horizon)
 
     def add(  # type: ignore[override]

@@ -36,6 +36,7 @@ def refuse_owned_kwargs(kwargs: dict[str, Any] | None, kwargs_name: str, owned: 
     :param kwargs_name: its name, for the error message
     :param owned: the names of the entries the algorithm sets
     """
+    given = kwargs or {}
     for key in owned:
-        if key in (kwargs or {}):
-            raise ValueError(f"Pass {key} to the algorithm itself, not in {kwargs_name} (got {kwargs[key]!r} there).")  # type: ignore[index]
+        if key in given:
+            raise ValueError(f"Pass {key} to the algorithm itself, not in {kwargs_name} (got {given[key]!r} there).")

@@ -26,7 +26,6 @@ from sb3_dfp.common.contract import (
     check_future_steps,
     check_measurement_space,
     check_observation,
-    check_temporal_coefficients,
 )
 from sb3_dfp.common.utils import StepSchedule, refuse_owned_kwargs
 from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward
@@ -106,6 +105,8 @@ class DFP(OffPolicyAlgorithm):
     owned_replay_buffer_kwargs: ClassVar[tuple[str, ...]] = ("future_steps", "min_horizon")
     # Whether the policy is an ensemble: DFP and EnsembleDFP refuse each other's policies (and files)
     ensemble: ClassVar[bool] = False
+    # Hyperparameters that fix the network's shape: load() checks them against the saved model
+    network_shape_parameters: ClassVar[tuple[str, ...]] = ("future_steps",)
     # Linear schedule will be defined in `_setup_model()`
     exploration_schedule: Schedule
     policy: DFPPolicy
@@ -179,8 +180,8 @@ class DFP(OffPolicyAlgorithm):
             support_multi_env=True,
         )
         self.future_steps = future_steps
+        # Checked by the policy (presets resolved, one value per offset or measurement, finite)
         self.temporal_coefficients = temporal_coefficients
-        # Checked by the policy (one value per measurement, finite and positive)
         self.measurement_scales = measurement_scales
         self.measurement_input_scales = measurement_input_scales
         self.min_horizon = min_horizon
@@ -233,7 +234,6 @@ class DFP(OffPolicyAlgorithm):
         exactly like the constructor's.
         """
         self.future_steps = check_future_steps(self.future_steps)
-        self.temporal_coefficients = check_temporal_coefficients(self.temporal_coefficients, len(self.future_steps))
         self.batch_size = as_int("batch_size", self.batch_size, minimum=1)
         self.buffer_size = as_int("buffer_size", self.buffer_size, minimum=1)
         self.learning_starts = as_int("learning_starts", self.learning_starts, minimum=0)
@@ -271,6 +271,7 @@ class DFP(OffPolicyAlgorithm):
         finally:
             self.policy_kwargs, self.replay_buffer_kwargs = given_policy_kwargs, given_replay_buffer_kwargs
         # The policy checked them: keep its canonical values
+        self.temporal_coefficients = tuple(self.policy.temporal_coefficients)
         self.measurement_scales = tuple(self.policy.measurement_scales)
         self.measurement_input_scales = tuple(self.policy.measurement_input_scales)
         self.exploration_schedule = LinearSchedule(
@@ -305,9 +306,9 @@ class DFP(OffPolicyAlgorithm):
         """
         See SB3's ``load()``. Hyperparameters given as ``kwargs`` are checked and applied to the policy
         and the replay buffer like the constructor's; those that would change the network's shape
-        (the number of future steps, the ensemble size) are refused.
+        (``network_shape_parameters``) are refused.
         """
-        if set(kwargs) & {"future_steps", "ensemble_size"}:
+        if set(kwargs) & set(cls.network_shape_parameters):
             start = path.tell() if isinstance(path, io.BufferedIOBase) else 0
             saved, _, _ = load_from_zip_file(path, device=device, custom_objects=custom_objects)
             if isinstance(path, io.BufferedIOBase):

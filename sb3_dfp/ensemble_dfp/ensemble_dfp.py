@@ -41,6 +41,7 @@ class EnsembleDFP(DFP):
     owned_policy_kwargs = (*DFP.owned_policy_kwargs, "ensemble_size", "min_prediction_scale", "uncertainty_exploration")
     owned_replay_buffer_kwargs = (*DFP.owned_replay_buffer_kwargs, "n_members")
     ensemble = True
+    network_shape_parameters = (*DFP.network_shape_parameters, "ensemble_size")
 
     def __init__(
         self,

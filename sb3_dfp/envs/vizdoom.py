@@ -35,7 +35,8 @@ class GameEpisodeEnd(gym.Wrapper):
         observation, reward, terminated, truncated, info = self.env.step(action)
         if terminated or truncated:
             game = self.env.unwrapped.game  # type: ignore[attr-defined]
-            terminated, truncated = game.is_player_dead(), not game.is_player_dead()
+            dead = game.is_player_dead()
+            terminated, truncated = dead, not dead
             variables = [game.get_game_variable(variable) for variable in game.get_available_game_variables()]
             observation = {**observation, "gamevariables": np.array(variables, dtype=np.float32)}
         return observation, reward, terminated, truncated, info
