@@ -3,6 +3,8 @@ Sample efficiency on MountainCar-v0: env steps until the greedy policy's mean re
 ``--eval-episodes`` episodes first reaches -110 (the thesis' "solved"), for several seeds, and
 whether it stays solved: every run trains for its whole budget, and reports the final policy's
 mean reward and the fraction of the evaluations after the first solve that are still >= -110.
+It also times the training up to the first solve (wall-clock, the evaluations' time excluded and
+reported apart), so that algorithms compare per problem solved, not only per env step.
 
 Each algorithm runs with its shipped hyperparameters and budget (``n_timesteps``): DFP and
 EnsembleDFP from this project's ``hyperparams/*.yml``, DQN and QR-DQN from the RL Zoo's tuned
@@ -14,6 +16,7 @@ files (120k steps). Evaluations go to
 """
 
 import argparse
+import time
 from pathlib import Path
 from typing import Any
 
@@ -39,12 +42,34 @@ def stayed_solved(evaluations: Any) -> float | None:
     return round(float(np.mean(np.asarray(later) >= SOLVED)), 3) if len(later) else None
 
 
+class TimedEvalCallback(EvalCallback):
+    """SB3's EvalCallback that also records, at each evaluation, the training time so far (its own time excluded)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.training_seconds: list[float] = []
+        self.evaluation_seconds = 0.0
+
+    def _on_training_start(self) -> None:
+        super()._on_training_start()
+        self.start = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        if not (self.eval_freq > 0 and self.n_calls % self.eval_freq == 0):
+            return super()._on_step()
+        evaluation_start = time.perf_counter()
+        self.training_seconds.append(evaluation_start - self.start - self.evaluation_seconds)
+        continue_training = super()._on_step()
+        self.evaluation_seconds += time.perf_counter() - evaluation_start
+        return continue_training
+
+
 def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     entry = load_entry(algo, ENV_ID, args.hyperparams)
     model = make_model(algo, entry, make_env(entry, ENV_ID, seed), seed)
     eval_env = make_env(entry, ENV_ID, seed + 10_000)
     log_path = args.log_folder / algo / f"seed_{seed}"
-    evaluation = EvalCallback(
+    evaluation = TimedEvalCallback(
         eval_env,
         n_eval_episodes=args.eval_episodes,
         eval_freq=args.eval_every,
@@ -61,6 +86,9 @@ def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> dict[str, 
         "algo": algo,
         "seed": seed,
         "solved_at": None if solved is None else int(results["timesteps"][solved]),
+        "training_seconds_to_solve": None if solved is None else round(evaluation.training_seconds[solved], 1),
+        "training_seconds": round(evaluation.training_seconds[-1], 1),
+        "evaluation_seconds": round(evaluation.evaluation_seconds, 1),
         "best_mean_reward": round(float(results["results"].mean(axis=1).max()), 1),
         "final_mean_reward": round(float(results["results"][-1].mean()), 1),
         "final_at": int(results["timesteps"][-1]),
@@ -81,15 +109,16 @@ def main() -> None:
     th.set_num_threads(1)
 
     for algo in args.algo:
-        steps, final_solved = [], 0
+        steps, seconds, final_solved = [], [], 0
         for seed in args.seeds:
             result = steps_to_solve(algo, seed, args)
             report(result, args.out)
             steps.append(np.inf if result["solved_at"] is None else result["solved_at"])
+            seconds.append(np.inf if result["solved_at"] is None else result["training_seconds_to_solve"])
             final_solved += result["final_mean_reward"] >= SOLVED
         print(
             f"{algo}: {np.isfinite(steps).sum()}/{len(steps)} seeds ever solve (median first solve {np.median(steps):.0f} "
-            f"steps), {final_solved}/{len(steps)} solved at the end"
+            f"steps, {np.median(seconds):.0f} s of training), {final_solved}/{len(steps)} solved at the end"
         )
 
 

@@ -50,7 +50,8 @@ MiniGridDFP-Small-v0:
   exploration_final_eps: 0.05
 
 # Goal following (docs/dfp.md): at this budget the thesis' learning rate is too slow, and the
-# uniform coefficients and a low final epsilon keep the greedy policy from dithering between goals
+# uniform coefficients and a low final epsilon keep the greedy policy from dithering between goals;
+# the goal module reads the goal's direction, all the policy depends on (goals of any length)
 MiniGridDFP-Medium-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
@@ -58,6 +59,7 @@ MiniGridDFP-Medium-v0:
   learning_rate: !!float 1e-3
   temporal_coefficients: 'uniform'
   exploration_final_eps: 0.05
+  policy_kwargs: "dict(goal_direction_input=True)"
   # Goal-agnostic training: any goal works at test time
   env_kwargs:
     goal_space: pos-neg

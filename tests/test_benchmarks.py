@@ -3,15 +3,20 @@
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
+from types import SimpleNamespace
 
+import gymnasium as gym
 import numpy as np
 import pytest
+from stable_baselines3 import DQN
 
 BENCHMARKS = Path(__file__).parent.parent / "benchmarks"
 sys.path.insert(0, str(BENCHMARKS))
 from minigrid_maps import first_optimum_and_kept  # noqa: E402
-from sample_efficiency import stayed_solved  # noqa: E402
+from prediction_errors import episode_statistics  # noqa: E402
+from sample_efficiency import TimedEvalCallback, stayed_solved  # noqa: E402
 
 
 def run_script(name: str, *arguments: str, folder: Path) -> str:
@@ -63,6 +68,8 @@ def test_sample_efficiency_and_learning_curves(tmp_path):
     assert all(result["final_at"] == 1500 and result["stayed_solved"] is None for result in results)
     evaluations = np.load(tmp_path / "benchmark_logs" / "dfp" / "seed_0" / "evaluations.npz")
     assert evaluations["timesteps"].tolist() == [500, 1000, 1500]
+
+    assert all(result["training_seconds"] > 0 and result["evaluation_seconds"] > 0 for result in results)
 
     table = run_script("plot_learning_curves.py", "--out", "curves.png", folder=tmp_path)
     assert "| DFP | 0/1 | not solved | - (-200.0) |" in table
@@ -138,3 +145,64 @@ def test_update_efficiency_benchmark_reports_the_achieved_fraction(tmp_path):
     for row in rows:
         achieved = float(row.split()[-2].rstrip("%"))
         assert 1 <= achieved <= 100
+
+
+def test_vec_env_scaling_keeps_the_replay_ratio(tmp_path):
+    output = run_script(
+        "vec_env_scaling.py",
+        "--steps",
+        "1400",
+        "--repeats",
+        "1",
+        "--n-envs",
+        "1",
+        "2",
+        "--vec-env",
+        "DummyVecEnv",
+        folder=tmp_path,
+    )
+    table = [line.split() for line in output.splitlines() if line.startswith(("training", "collection only"))]
+    gradient_steps = {(row[0], int(row[-4])): int(row[-3]) for row in table}
+    # As many gradient steps with 2 envs as with 1 (the same env steps in all), none when only collecting
+    assert gradient_steps[("training", 1)] == gradient_steps[("training", 2)] == (1400 - 1000) // 4
+    assert gradient_steps[("collection", 1)] == gradient_steps[("collection", 2)] == 0
+
+
+def test_the_training_clock_leaves_the_evaluations_out():
+    model = DQN("MlpPolicy", "CartPole-v1", learning_starts=100, seed=0)
+    clock = TimedEvalCallback(gym.make("CartPole-v1"), n_eval_episodes=2, eval_freq=200, verbose=0)
+    start = time.perf_counter()
+    model.learn(600, callback=clock)
+    elapsed = time.perf_counter() - start
+    assert len(clock.training_seconds) == 3 and np.all(np.diff(clock.training_seconds) > 0)
+    assert clock.evaluation_seconds > 0
+    # Training and evaluation add up to the run: the training clock counted no evaluation
+    assert clock.training_seconds[-1] + clock.evaluation_seconds <= elapsed
+
+
+def test_prediction_errors_against_what_the_episode_did():
+    model = SimpleNamespace(future_steps=[1, 2], policy=SimpleNamespace(temporal_coefficients=[1.0, 0.5]))
+    # 4 steps, 2 actions, measurements [green, blue]: green reached at step 1 (-> m[2]), nothing else
+    measurements = np.array([[0, 0], [0, 0], [1, 0], [1, 0], [1, 0]], dtype=float)
+    predictions = np.zeros((4, 2, 2, 2))
+    predictions[:, 0] = 1.0  # action 0 predicts one more of each at every offset
+    predictions[:, 1, :, 0] = 0.5
+    actions = np.array([0, 1, 1, 0])
+    # (cell x, cell y, direction) at each step: steps 0 and 2 share one, with the goal in between
+    places = np.array([[1, 1, 0], [1, 1, 1], [1, 1, 0], [1, 1, 0]])
+    statistics = episode_statistics(
+        dict(predictions=predictions, actions=actions, measurements=measurements, places=places), model, np.array([1.0, 0.0])
+    )
+    # Step 0, action 0: actual changes [0, 0] at offset 1 and [1, 0] at offset 2
+    np.testing.assert_allclose(statistics["errors"][0], [[1, 1], [0, 1]])
+    # Step 1, action 1: actual [1, 0] and [1, 0]: green error -0.5 at both offsets
+    np.testing.assert_allclose(statistics["errors"][1, :, 0], [-0.5, -0.5])
+    # Offsets past the episode's end are unknown
+    assert np.isnan(statistics["errors"][3, 1]).all() and not np.isnan(statistics["errors"][2]).any()
+    # Objective errors (goal [1, 0], temporal [1, 0.5]) where both offsets are known
+    np.testing.assert_allclose(statistics["objective_errors"][:3], [1.0, -0.75, 0.75])
+    assert np.isnan(statistics["objective_errors"][3])
+    # Gaps: objective of the chosen action minus the other's (action 0: 1.5, action 1: 0.75)
+    np.testing.assert_allclose(statistics["gaps"], [0.75, -0.75, -0.75, 0.75])
+    # Step 3 is back where step 2 was, with no goal in between; step 2 follows the goal, so it counts anew
+    assert statistics["no_progress"].tolist() == [False, False, False, True]

@@ -132,6 +132,22 @@ def test_measurement_inputs_have_their_own_scales():
     assert model.policy._get_constructor_parameters()["measurement_input_scales"] == [1.0, 2.0, 50.0]
 
 
+def test_goal_direction_input_ignores_the_goals_length(tmp_path):
+    """With goal_direction_input the goal module reads goal / |goal|: predictions are the same for 3 x goal."""
+    obs = {key: th.as_tensor(value) for key, value in random_observations(4).items()}
+    longer = {**obs, "goal": 3.0 * obs["goal"]}
+    for direction_input in (False, True):
+        model = small_model(policy_kwargs={**SMALL_NET, "goal_direction_input": direction_input})
+        with th.no_grad():
+            same = th.allclose(model.policy(obs), model.policy(longer), atol=1e-6)
+        assert same == direction_input
+    # The zero goal stays a zero input (no division by zero)
+    zero = {**obs, "goal": th.zeros_like(obs["goal"])}
+    assert th.isfinite(model.policy(zero)).all()
+    model.save(tmp_path / "model")
+    assert DFP.load(tmp_path / "model").policy.goal_direction_input
+
+
 def test_step_learning_rate_is_logged_and_decays(tmp_path):
     model = small_model(learning_rate=1e-3, train_freq=1)
     model.set_logger(configure(str(tmp_path), ["csv"]))

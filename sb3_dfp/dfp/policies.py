@@ -65,6 +65,12 @@ class DFPPolicy(BasePolicy):
         where there is a perception input)
     :param measurement_arch: layer sizes of the measurement module
     :param goal_arch: layer sizes of the goal module (its input is ``temporal_coefficients (x) goal``)
+    :param goal_direction_input: feed the goal module the goal's direction (the goal divided by its
+        length) instead of the goal itself. The argmax, and so the policy whose future is predicted,
+        does not change when the goal is multiplied by a positive number: the direction is all the
+        predictions depend on, and goals drawn per episode cover the directions more densely than
+        the whole goal space (the zero goal stays zero). Off by default, as the DFP paper feeds the
+        goal itself; recommended when goals are drawn per episode
     :param stream_arch: hidden layer sizes of the expectation and action streams
     :param activation_fn: Activation function (leaky ReLU of slope 0.2 by default)
     :param features_extractor_class: Features extractor for the perception inputs
@@ -100,6 +106,7 @@ class DFPPolicy(BasePolicy):
         perception_arch: list[int] | None = None,
         measurement_arch: list[int] | None = None,
         goal_arch: list[int] | None = None,
+        goal_direction_input: bool = False,
         stream_arch: list[int] | None = None,
         activation_fn: type[nn.Module] = DFPLeakyReLU,
         features_extractor_class: type[BaseFeaturesExtractor] | None = None,
@@ -153,6 +160,7 @@ class DFPPolicy(BasePolicy):
         self.perception_arch = perception_arch
         self.measurement_arch = [128, 128] if measurement_arch is None else measurement_arch
         self.goal_arch = [128, 128] if goal_arch is None else goal_arch
+        self.goal_direction_input = goal_direction_input
         self.stream_arch = [512] if stream_arch is None else stream_arch
         self.activation_fn = activation_fn
         self._build(lr_schedule)
@@ -214,7 +222,10 @@ class DFPPolicy(BasePolicy):
                 perception_obs = obs[OBSERVATION_KEY]
             inputs.append(self.perception_net(self.features_extractor(perception_obs)))
         inputs.append(self.measurement_net(obs[MEASUREMENTS_KEY] / self.input_scales))
-        inputs.append(self.goal_net((self.temporal[:, None] * obs[GOAL_KEY][:, None, :]).flatten(1)))
+        goal = obs[GOAL_KEY]
+        if self.goal_direction_input:
+            goal = goal / goal.norm(dim=1, keepdim=True).clamp(min=1e-8)
+        inputs.append(self.goal_net((self.temporal[:, None] * goal[:, None, :]).flatten(1)))
         return th.cat(inputs, dim=1)
 
     def obs_to_tensor(self, observation: np.ndarray | dict[str, np.ndarray]) -> tuple[PyTorchObs, bool]:
@@ -260,6 +271,7 @@ class DFPPolicy(BasePolicy):
                 perception_arch=self.perception_arch,
                 measurement_arch=self.measurement_arch,
                 goal_arch=self.goal_arch,
+                goal_direction_input=self.goal_direction_input,
                 stream_arch=self.stream_arch,
                 activation_fn=self.activation_fn,
                 features_extractor_class=self.features_extractor_class,
