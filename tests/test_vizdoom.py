@@ -77,13 +77,16 @@ def test_the_replay_buffer_masks_the_future_after_a_timeout():
         env.unwrapped.game.set_episode_timeout(60)
         return env
 
-    model = DFP("CnnPolicy", make_vec_env(short_episodes, n_envs=1), learning_starts=1000, buffer_size=100)
+    env = make_vec_env(short_episodes, n_envs=1, seed=0)
+    model = DFP("CnnPolicy", env, learning_starts=1000, buffer_size=100, seed=0)
     model.learn(30)  # two episodes of 15 steps, no training
     buffer = model.replay_buffer
     assert buffer.timeouts[[14, 29], 0].tolist() == [1.0, 1.0] and buffer.dones[:30, 0].sum() == 2
     health = buffer.observations["measurements"][:15, 0, 0]
     final_health = buffer.next_observations["measurements"][14, 0, 0]
-    assert 50 < final_health <= health[-1]
+    # The health left after the last step (alive: a timeout), not ViZDoom's zeros: one step's change
+    # from the health before it (the acid floor's damage, or a medkit's gain)
+    assert final_health > 50 and abs(final_health - health[-1]) <= 30
     # From the last step: the change to the health left at the timeout, then an unknown future
     # (not health 0 repeated, as a death would be)
     rows, envs = np.array([14, 10]), np.array([0, 0])
