@@ -32,14 +32,25 @@ def load_entry(algo: str, env_id: str, overrides: dict[str, Any] | None = None) 
     return {**entries[env_id], **(overrides or {})}
 
 
-def make_env(entry: dict[str, Any], env_id: str, seed: int, **env_kwargs: Any) -> VecEnv:
-    """One env as the zoo makes it from ``entry`` (wrapper and env kwargs), with ``env_kwargs`` on top."""
+def make_env(
+    entry: dict[str, Any],
+    env_id: str,
+    seed: int,
+    n_envs: int = 1,
+    vec_env_cls: type[VecEnv] | None = None,
+    **env_kwargs: Any,
+) -> VecEnv:
+    """
+    ``n_envs`` envs as the zoo makes them from ``entry`` (wrapper and env kwargs), with ``env_kwargs``
+    on top, in a ``vec_env_cls`` (SB3's default, ``DummyVecEnv``, if None).
+    """
     return make_vec_env(
         env_id,
-        n_envs=1,
+        n_envs=n_envs,
         seed=seed,
         wrapper_class=get_wrapper_class(entry),  # the zoo's parser: a class name, or a name with its kwargs
         env_kwargs={**entry.get("env_kwargs", {}), **env_kwargs},
+        vec_env_cls=vec_env_cls,
     )
 
 

@@ -65,7 +65,7 @@ def episode_statistics(episode: dict[str, np.ndarray], model: DFP, goal: np.ndar
     taken = predictions[np.arange(n_steps), actions]
     errors = np.where(known[..., None], taken - actual, np.nan)
     weights = temporal[:, None] * goal[None, :]
-    # The objective's error where every offset is known (not in the last 32 steps)
+    # The objective's error where every offset is known (not in the episode's last future_steps[-1] steps)
     objective_errors = np.where(known.all(axis=1), np.nansum(errors * weights, axis=(1, 2)), np.nan)
     objectives = (predictions * weights).sum(axis=(2, 3))
     chosen = objectives[np.arange(n_steps), actions]

@@ -17,9 +17,7 @@ import time
 
 import numpy as np
 import torch as th
-from benchmark_utils import load_entry, make_model
-from rl_zoo3.utils import get_wrapper_class
-from stable_baselines3.common.env_util import make_vec_env
+from benchmark_utils import load_entry, make_env, make_model
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 ENV_ID = "MiniGridDFP-Medium-v0"
@@ -29,14 +27,7 @@ VEC_ENV_CLASSES: dict[str, type[VecEnv]] = {"SubprocVecEnv": SubprocVecEnv, "Dum
 def steps_per_second(vec_env_name: str, n_envs: int, collection_only: bool, steps: int, seed: int) -> tuple[float, int]:
     """Env steps per second of one training run, and the number of gradient steps it made."""
     entry = load_entry("dfp", ENV_ID)
-    env = make_vec_env(
-        ENV_ID,
-        n_envs=n_envs,
-        seed=seed,
-        wrapper_class=get_wrapper_class(entry),
-        env_kwargs=entry.get("env_kwargs", {}),
-        vec_env_cls=VEC_ENV_CLASSES[vec_env_name],
-    )
+    env = make_env(entry, ENV_ID, seed, n_envs=n_envs, vec_env_cls=VEC_ENV_CLASSES[vec_env_name])
     model = make_model("dfp", entry, env, seed)
     # Each rollout collects train_freq steps in every env: as many more gradient steps keep the replay ratio
     model.gradient_steps = 0 if collection_only else model.gradient_steps * n_envs
