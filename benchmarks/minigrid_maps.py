@@ -23,7 +23,7 @@ import numpy as np
 import torch as th
 from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, report
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 
 ENV_IDS = {"small": "MiniGridDFP-Small-v0", "medium": "MiniGridDFP-Medium-v0", "large": "MiniGridDFP-Large-v0"}
@@ -45,19 +45,23 @@ def first_optimum_and_kept(green_goals: np.ndarray) -> tuple[int | None, bool]:
 
 
 class GoalsReachedLog(BaseCallback):
-    """Counts the goals of each colour reached during training, and the step of the first blue one."""
+    """Counts the goals of each colour reached during training, and the blue ones per episode that had any."""
 
     def __init__(self) -> None:
         super().__init__()
         self.goals_reached = np.zeros(2)
-        self.first_blue_step: int | None = None
+        self.blue_episodes: list[tuple[int, int]] = []  # (step of the episode's end, blue goals in it)
+
+    @property
+    def first_blue_step(self) -> int | None:
+        return self.blue_episodes[0][0] if self.blue_episodes else None
 
     def _on_step(self) -> bool:
         for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
             if done:
                 self.goals_reached += info["goals_reached"]
-                if self.first_blue_step is None and info["goals_reached"][1] > 0:
-                    self.first_blue_step = self.num_timesteps
+                if info["goals_reached"][1] > 0:
+                    self.blue_episodes.append((self.num_timesteps, int(info["goals_reached"][1])))
         return True
 
 
@@ -83,17 +87,22 @@ def run(map_name: str, algo: str, seed: int, args: argparse.Namespace) -> dict[s
     model = make_model(algo, entry, make_env(entry, env_id, seed, **train_goal), seed)
     goals_log = GoalsReachedLog()
     log_path = args.log_folder / map_name / algo / f"seed_{seed}"
-    callback: BaseCallback = goals_log
+    callbacks: list[BaseCallback] = [goals_log]
     if map_name == "small":
         # The small map's reward is the green goals reached: SB3's evaluation counts them
         eval_env = make_env(entry, env_id, seed + 10_000)
-        callback = EvalCallback(eval_env, n_eval_episodes=1, eval_freq=args.eval_every, log_path=str(log_path), verbose=0)
+        callbacks = [EvalCallback(eval_env, n_eval_episodes=1, eval_freq=args.eval_every, log_path=str(log_path), verbose=0)]
+    if args.checkpoint_every:
+        # Models along the training, e.g. for benchmarks/ensemble_exploration.py
+        callbacks.append(CheckpointCallback(args.checkpoint_every, str(log_path / "checkpoints"), name_prefix="model"))
     steps = args.steps or int(entry["n_timesteps"])
-    model.learn(steps, callback=callback)
+    model.learn(steps, callback=CallbackList(callbacks))
     model.save(log_path / "model")  # for pictures and predictions (python -m sb3_dfp.visualize)
     result: dict[str, Any] = {"map": map_name, "algo": algo, "seed": seed, "steps": steps}
     if args.train_goal is not None:
         result["train_goal"] = args.train_goal
+    if args.hyperparams:
+        result["hyperparams"] = args.hyperparams
     if map_name == "small":
         evaluations = np.load(log_path / "evaluations.npz")
         green_goals = evaluations["results"].mean(axis=1)
@@ -106,6 +115,7 @@ def run(map_name: str, algo: str, seed: int, args: argparse.Namespace) -> dict[s
     else:
         result["training_goals"] = goals_log.goals_reached.tolist()
         result["first_blue_step"] = goals_log.first_blue_step
+        result["blue_episodes"] = goals_log.blue_episodes
         result["test_goals"] = {
             str(goal): goals_per_episode(model, entry, env_id, goal, args.eval_episodes) for goal in TEST_GOALS[map_name]
         }
@@ -120,6 +130,7 @@ def main() -> None:
     parser.add_argument("--eval-every", type=int, default=5_000, help="small map: steps between evaluations")
     parser.add_argument("--eval-episodes", type=int, default=20, help="medium and large maps: test episodes per goal")
     parser.add_argument("--train-goal", type=float, nargs="+", default=None, help="train with this fixed goal")
+    parser.add_argument("--checkpoint-every", type=int, default=0, help="save the model every N steps (0: only at the end)")
     parser.add_argument("--log-folder", type=Path, default=Path("benchmark_logs"))
     add_run_arguments(parser, default_seeds=[0, 1, 2, 3, 4])
     args = parser.parse_args()

@@ -27,6 +27,7 @@ import optuna
 from sb3_dfp.common.contract import TEMPORAL_PRESETS
 from sb3_dfp.dfp import DFP
 from sb3_dfp.ensemble_dfp import EnsembleDFP
+from sb3_dfp.ensemble_dfp.policies import EXPLORATION_SCORES
 
 ALGORITHMS: dict[str, type[DFP]] = {"dfp": DFP, "ensemble_dfp": EnsembleDFP}
 # Layer sizes by name, for the samplers (the thesis' are DFP's defaults). The perception module
@@ -79,11 +80,12 @@ def sample_dfp_params(trial: optuna.Trial, n_actions: int, n_envs: int, addition
 def sample_ensemble_dfp_params(
     trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]
 ) -> dict[str, Any]:
-    """Optuna sampler for EnsembleDFP: DFP's parameters, the ensemble size, v_l and bootstrap."""
+    """Optuna sampler for EnsembleDFP: DFP's parameters, the ensemble size, v_l, bootstrap and the exploration score."""
     hyperparams = sample_dfp_params(trial, n_actions, n_envs, additional_args)
     hyperparams["ensemble_size"] = trial.suggest_categorical("ensemble_size", [3, 5, 8])
     hyperparams["min_prediction_scale"] = trial.suggest_float("min_prediction_scale", 0.005, 0.5, log=True)
     hyperparams["bootstrap"] = trial.suggest_categorical("bootstrap", [False, True])
+    hyperparams["exploration_score"] = trial.suggest_categorical("exploration_score", list(EXPLORATION_SCORES))
     return hyperparams
 
 

@@ -10,13 +10,17 @@ from types import SimpleNamespace
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 from stable_baselines3 import DQN
 
 BENCHMARKS = Path(__file__).parent.parent / "benchmarks"
 sys.path.insert(0, str(BENCHMARKS))
+from ensemble_exploration import score_parts  # noqa: E402
 from minigrid_maps import first_optimum_and_kept  # noqa: E402
 from prediction_errors import episode_statistics  # noqa: E402
 from sample_efficiency import TimedEvalCallback, stayed_solved  # noqa: E402
+
+from sb3_dfp.ensemble_dfp.policies import exploration_scores  # noqa: E402
 
 
 def run_script(name: str, *arguments: str, folder: Path) -> str:
@@ -80,13 +84,40 @@ def test_sample_efficiency_and_learning_curves(tmp_path):
 def test_minigrid_benchmark_reports_goals_per_colour(tmp_path):
     arguments = ("--seeds", "0", "--steps", "600", "--eval-episodes", "1", "--out", "maps.jsonl", "--eval-every", "300")
     run_script("minigrid_maps.py", "small", *arguments, folder=tmp_path)
-    run_script("minigrid_maps.py", "large", "--algo", "ensemble_dfp", *arguments, folder=tmp_path)
+    overrides = ("--checkpoint-every", "300", "--hyperparams", "{goal_directed_episodes: 0.5}")
+    run_script("minigrid_maps.py", "large", "--algo", "ensemble_dfp", *arguments, *overrides, folder=tmp_path)
     small, large = read_results(tmp_path / "maps.jsonl")
     assert small["eval_steps"] == [300, 600] and len(small["eval_green_goals"]) == 2
     assert small["final_green_goals"] == small["eval_green_goals"][-1]
     assert set(large["test_goals"]) == {"[0.0, 1.0]", "[1.0, 1.0]"}
     assert len(large["training_goals"]) == 2 and large["steps"] == 600
-    assert (tmp_path / "benchmark_logs" / "large" / "ensemble_dfp" / "seed_0" / "model.zip").exists()
+    assert large["hyperparams"] == {"goal_directed_episodes": 0.5} and large["blue_episodes"] == []
+    run_folder = tmp_path / "benchmark_logs" / "large" / "ensemble_dfp" / "seed_0"
+    assert (run_folder / "model.zip").exists()
+    # The exploration diagnosis along the corridor, on the checkpoints, and the exploration table
+    checkpoints = sorted(str(path) for path in (run_folder / "checkpoints").glob("*.zip"))
+    assert len(checkpoints) == 2
+    run_script(
+        "ensemble_exploration.py", *checkpoints, "--rollouts", "1", "--plot", "corridor.png", "--out", "corridor.jsonl",
+        folder=tmp_path,
+    )  # fmt: skip
+    *rows, first_rollout, last_rollout = read_results(tmp_path / "corridor.jsonl")
+    assert [row["step"] for row in rows] == [300] * 13 + [600] * 13
+    assert (first_rollout["step"], last_rollout["step"]) == (300, 600) and 0.0 <= last_rollout["turn_share"] <= 1.0
+    assert 1 <= last_rollout["farthest_x"][0] <= 17
+    assert len(rows[0]["forward"]["blue_std"]) == 6 and (tmp_path / "corridor.png").stat().st_size > 10_000
+    table = run_script("exploration_table.py", "maps.jsonl", folder=tmp_path)
+    assert "| ensemble_dfp (goal_directed_episodes=0.5), 0k steps | 0 | 0 |" in table
+
+
+def test_the_thesis_score_splits_into_disagreement_and_spread():
+    predictions = th.randn(20, 5, 3, 6, 2) * 10.0 ** th.randint(-3, 1, (20, 1, 3, 1, 1))
+    parts = score_parts(predictions, min_prediction_scale=0.05)
+    th.testing.assert_close(parts["score"], exploration_scores(predictions, 0.05, "thesis"))
+    th.testing.assert_close(parts["disagreement"] + parts["spread"], parts["score"])
+    # Members that agree have no disagreement, whatever the shape of their prediction
+    agreed = score_parts(predictions[:, :1].expand(-1, 5, -1, -1, -1), 0.05)
+    assert agreed["disagreement"].abs().max() < 1e-6 and (agreed["spread"] > 0).any()
 
 
 @pytest.mark.slow

@@ -6,6 +6,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 from test_dfp import SMALL_NET, corridor_env, random_observations
 
 from sb3_dfp import EnsembleDFP, most_uncertain_action
+from sb3_dfp.ensemble_dfp.policies import exploration_scores
 
 
 def thesis_training_policy(member_predictions: np.ndarray, min_prediction_scale: float) -> int:
@@ -44,6 +45,28 @@ def test_most_uncertain_action_matches_the_thesis_loop(as_tensor):
     assert len(set(expected)) == n_actions  # every action wins somewhere: the check is not trivial
 
 
+def test_the_disagreement_score_is_the_members_variance_per_output():
+    rng = np.random.default_rng(1)
+    predictions = rng.normal(size=(50, 5, 3, 6, 2)).astype(np.float32)
+    expected = predictions.var(axis=1).mean(axis=(2, 3))  # (batch, actions)
+    scores = exploration_scores(th.as_tensor(predictions), score="disagreement")
+    np.testing.assert_allclose(scores.numpy(), expected, rtol=1e-5)
+    np.testing.assert_array_equal(most_uncertain_action(predictions, score="disagreement"), expected.argmax(axis=1))
+
+
+def test_only_the_disagreement_score_ignores_the_shape_of_agreed_predictions():
+    # Every member predicts the same future: action 0 rises over the offsets, action 1 stays flat
+    agreed = th.zeros(1, 5, 2, 6, 2)
+    agreed[0, :, 0, :, 0] = th.linspace(0.0, 1.0, 6)
+    agreed[0, :, 1] = 0.5
+    assert exploration_scores(agreed, score="thesis")[0].argmax() == 0  # the shape of the mean counts
+    np.testing.assert_array_equal(exploration_scores(agreed, score="disagreement").numpy(), 0.0)
+    # A small disagreement on action 1 decides the disagreement score
+    agreed[0, :, 1, -1, 1] += th.tensor([0.0, 0.01, -0.01, 0.02, -0.02])
+    assert most_uncertain_action(agreed, score="disagreement")[0] == 1
+    assert most_uncertain_action(agreed, score="thesis")[0] == 0
+
+
 def test_exploration_picks_the_action_the_members_disagree_on():
     model = small_ensemble()
     model.exploration_rate = 0.0
@@ -62,6 +85,30 @@ def test_goal_directed_exploration_option():
     np.testing.assert_array_equal(model.predict(obs)[0], model.predict(obs, deterministic=True)[0])
     model.policy.uncertainty_exploration = True
     assert (model.predict(obs)[0] != model.predict(obs, deterministic=True)[0]).any()
+
+
+def test_goal_directed_episodes_act_for_their_goal_while_the_others_explore():
+    env = make_vec_env(corridor_env, n_envs=2)
+    model = small_ensemble(env=env, goal_directed_episodes=0.5, exploration_initial_eps=0.0, exploration_final_eps=0.0, seed=0)
+    model.learn(100)
+    greedy, _ = model.predict(model._last_obs, deterministic=True)
+    uncertain, _ = model.predict(model._last_obs)
+    assert (greedy != uncertain).any()  # the two policies differ here, so the check is not trivial
+    for rows in ([True, False], [False, True]):
+        model._goal_directed_envs = np.array(rows)
+        actions, _ = model._sample_action(learning_starts=0, n_envs=2)
+        np.testing.assert_array_equal(actions, np.where(rows, greedy, uncertain))
+    assert model.policy.goal_directed_rows is None  # only set while an action is drawn
+
+
+@pytest.mark.parametrize("fraction", [0.0, 1.0])
+def test_goal_directed_episodes_are_drawn_when_an_episode_starts(fraction):
+    model = small_ensemble(goal_directed_episodes=fraction)
+    model.learn(300)  # the corridor's episodes end within it
+    np.testing.assert_array_equal(model._goal_directed_envs, [fraction == 1.0])
+    model._goal_directed_envs = np.array([fraction != 1.0])
+    model.learn(300, reset_num_timesteps=False)
+    np.testing.assert_array_equal(model._goal_directed_envs, [fraction == 1.0])
 
 
 def test_inference_is_the_goal_argmax_of_the_members_mean():
@@ -111,7 +158,7 @@ def test_members_converge_on_a_deterministic_target(bootstrap):
 
 
 def test_save_load_keeps_every_member(tmp_path):
-    model = small_ensemble(ensemble_size=3, min_prediction_scale=0.1, bootstrap=True)
+    model = small_ensemble(ensemble_size=3, min_prediction_scale=0.1, bootstrap=True, exploration_score="disagreement")
     model.learn(200)
     model.save(tmp_path / "ensemble")
     loaded = EnsembleDFP.load(tmp_path / "ensemble", env=corridor_env())
@@ -119,6 +166,7 @@ def test_save_load_keeps_every_member(tmp_path):
     np.testing.assert_array_equal(loaded.predict_member_futures(obs), model.predict_member_futures(obs))
     assert loaded.predict_member_futures(obs).shape[1] == 3
     assert (loaded.policy.min_prediction_scale, loaded.bootstrap) == (0.1, True)
+    assert loaded.policy.exploration_score == "disagreement"
     loaded.learn(100, reset_num_timesteps=False)
 
 
@@ -136,6 +184,8 @@ def test_multi_env():
         (dict(ensemble_size=1), "ensemble_size"),
         (dict(ensemble_size=2.5), "ensemble_size"),
         (dict(min_prediction_scale=-0.1), "v_l"),
+        (dict(exploration_score="variance"), "exploration_score must be one of"),
+        (dict(goal_directed_episodes=1.5), "goal_directed_episodes"),
     ],
 )
 def test_bad_ensemble_parameters(kwargs, message):

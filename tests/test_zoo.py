@@ -180,7 +180,11 @@ def test_every_sampled_combination_builds_and_learns(sampler):
         trial = study.ask()
         kwargs = sampler(trial, 2, 1, {})
         # The stored raw parameters convert back to the same keyword arguments (--trial-id)
-        extra = {key: kwargs[key] for key in ("ensemble_size", "min_prediction_scale", "bootstrap") if key in kwargs}
+        extra = {
+            key: kwargs[key]
+            for key in ("ensemble_size", "min_prediction_scale", "bootstrap", "exploration_score")
+            if key in kwargs
+        }
         assert {**convert_dfp_params({k: v for k, v in trial.params.items() if k not in extra}), **extra} == kwargs
         model = algorithm("MlpPolicy", MeasurementWrapper(gym.make("CartPole-v1")), learning_starts=50, **kwargs)
         model.learn(100)

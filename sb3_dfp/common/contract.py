@@ -64,6 +64,13 @@ def as_float(name: str, value: Any, low: float | None = None, high: float | None
     return number
 
 
+def check_choice(name: str, value: Any, choices: Sequence[str]) -> str:
+    """``value`` if it is one of ``choices``, else a ValueError that lists them."""
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {tuple(choices)}, got {value!r}.")
+    return str(value)
+
+
 def _as_real(name: str, value: Any, kind: str) -> float:
     if isinstance(value, str):
         try:

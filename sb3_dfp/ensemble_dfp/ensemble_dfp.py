@@ -5,10 +5,10 @@ import torch as th
 from stable_baselines3.common.policies import BasePolicy
 
 from sb3_dfp.common.buffers import MultiHorizonReplayBuffer, MultiHorizonReplayBufferSamples
-from sb3_dfp.common.contract import as_float, as_int
+from sb3_dfp.common.contract import as_float, as_int, check_choice
 from sb3_dfp.dfp.dfp import DFP
 from sb3_dfp.ensemble_dfp.buffers import BootstrapReplayBuffer, BootstrapReplayBufferSamples
-from sb3_dfp.ensemble_dfp.policies import CnnPolicy, EnsembleDFPPolicy, MlpPolicy, MultiInputPolicy
+from sb3_dfp.ensemble_dfp.policies import EXPLORATION_SCORES, CnnPolicy, EnsembleDFPPolicy, MlpPolicy, MultiInputPolicy
 
 
 class EnsembleDFP(DFP):
@@ -26,6 +26,13 @@ class EnsembleDFP(DFP):
         largest absolute value unless it is below this threshold (near-zero predictions are noise)
     :param uncertainty_exploration: explore by the most uncertain action (the thesis); if False,
         by the ordinary goal-directed policy, to compare the two
+    :param exploration_score: how the uncertainty is measured: ``"thesis"`` (the variance of all the
+        members' normalised predictions, with v_l) or ``"disagreement"`` (the members' variance per
+        output, in scaled units), see :func:`~sb3_dfp.ensemble_dfp.policies.exploration_scores`
+    :param goal_directed_episodes: the fraction of training episodes (drawn per env when an episode
+        starts) that act for their goal, as DFP does (goal argmax, epsilon-greedy), instead of
+        exploring by uncertainty; 0, the thesis, explores in every episode. Once the members predict a
+        rare measurement change, these episodes go back for it, so it is met again and kept in the data
     :param bootstrap: give each member its own share of the data (a ``BootstrapReplayBuffer``: a
         mask per stored transition and member, Bernoulli(0.5), or ``bootstrap_probability`` in
         ``replay_buffer_kwargs``); the batches are still shared
@@ -38,7 +45,13 @@ class EnsembleDFP(DFP):
         "MultiInputPolicy": MultiInputPolicy,
     }
     policy: EnsembleDFPPolicy
-    owned_policy_kwargs = (*DFP.owned_policy_kwargs, "ensemble_size", "min_prediction_scale", "uncertainty_exploration")
+    owned_policy_kwargs = (
+        *DFP.owned_policy_kwargs,
+        "ensemble_size",
+        "min_prediction_scale",
+        "uncertainty_exploration",
+        "exploration_score",
+    )
     owned_replay_buffer_kwargs = (*DFP.owned_replay_buffer_kwargs, "n_members")
     ensemble = True
     network_shape_parameters = (*DFP.network_shape_parameters, "ensemble_size")
@@ -50,6 +63,8 @@ class EnsembleDFP(DFP):
         ensemble_size: int = 5,
         min_prediction_scale: float = 0.05,
         uncertainty_exploration: bool = True,
+        exploration_score: str = "thesis",
+        goal_directed_episodes: float = 0.0,
         bootstrap: bool = False,
         _init_setup_model: bool = True,
         **kwargs: Any,
@@ -58,7 +73,10 @@ class EnsembleDFP(DFP):
         self.ensemble_size = ensemble_size
         self.min_prediction_scale = min_prediction_scale
         self.uncertainty_exploration = uncertainty_exploration
+        self.exploration_score = exploration_score
+        self.goal_directed_episodes = goal_directed_episodes
         self.bootstrap = bootstrap
+        self._goal_directed_envs: np.ndarray | None = None
         if _init_setup_model:
             self._setup_model()
 
@@ -66,6 +84,8 @@ class EnsembleDFP(DFP):
         super()._check_hyperparameters()
         self.ensemble_size = as_int("ensemble_size (use DFP for a single predictor)", self.ensemble_size, minimum=2)
         self.min_prediction_scale = as_float("min_prediction_scale (v_l)", self.min_prediction_scale, low=0.0)
+        self.exploration_score = check_choice("exploration_score", self.exploration_score, EXPLORATION_SCORES)
+        self.goal_directed_episodes = as_float("goal_directed_episodes", self.goal_directed_episodes, low=0.0, high=1.0)
         if self.bootstrap and not issubclass(self.replay_buffer_class, BootstrapReplayBuffer):  # type: ignore[arg-type]
             if self.replay_buffer_class is not MultiHorizonReplayBuffer:
                 raise ValueError(
@@ -79,6 +99,7 @@ class EnsembleDFP(DFP):
             ensemble_size=self.ensemble_size,
             min_prediction_scale=self.min_prediction_scale,
             uncertainty_exploration=self.uncertainty_exploration,
+            exploration_score=self.exploration_score,
         )
 
     def _owned_replay_buffer_kwargs(self) -> dict[str, Any]:
@@ -95,6 +116,33 @@ class EnsembleDFP(DFP):
                 f"The saved network has {saved['ensemble_size']} members, got ensemble_size={overrides['ensemble_size']} "
                 "at load: keep it, or train a new model."
             )
+
+    def _setup_learn(self, total_timesteps: int, *args: Any, **kwargs: Any) -> tuple[int, Any]:
+        result = super()._setup_learn(total_timesteps, *args, **kwargs)
+        if self._goal_directed_envs is None or len(self._goal_directed_envs) != self.n_envs:
+            self._goal_directed_envs = np.random.rand(self.n_envs) < self.goal_directed_episodes
+        return result
+
+    def _sample_action(self, *args: Any, **kwargs: Any) -> tuple[np.ndarray, np.ndarray]:
+        # The policy reads which envs are in a goal-directed episode for this one call
+        self.policy.goal_directed_rows = self._goal_directed_envs
+        try:
+            return super()._sample_action(*args, **kwargs)
+        finally:
+            self.policy.goal_directed_rows = None
+
+    def _store_transition(
+        self,
+        replay_buffer: Any,
+        buffer_action: np.ndarray,
+        new_obs: Any,
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+        if self._goal_directed_envs is not None and dones.any():
+            self._goal_directed_envs[dones] = np.random.rand(int(dones.sum())) < self.goal_directed_episodes
 
     def _prediction_loss(self, replay_data: MultiHorizonReplayBufferSamples) -> tuple[th.Tensor, dict[str, float]]:
         # One shared batch; each member learns as one DFP would (on its own share with bootstrap)

@@ -6,35 +6,57 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import CombinedExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 
-from sb3_dfp.common.contract import as_float, as_int
+from sb3_dfp.common.contract import as_float, as_int, check_choice
 from sb3_dfp.common.torch_layers import DFPCnn, PredictionStreams
 from sb3_dfp.dfp.policies import DFPPolicy
 
 ArrayOrTensor = TypeVar("ArrayOrTensor", np.ndarray, th.Tensor)
 
 
-def most_uncertain_action(predictions: ArrayOrTensor, min_prediction_scale: float = 0.05) -> ArrayOrTensor:
-    """
-    Ensemble-DFP's training-phase action (thesis, section 3.2.2): the action whose future the
-    ensemble is most uncertain about.
+EXPLORATION_SCORES = ("thesis", "disagreement")
 
-    For each action, its members' predictions are divided by their largest absolute value, so that
-    large measurements do not dominate, unless that value is below ``min_prediction_scale``
-    (the thesis' v_l: near-zero predictions vary by orders of magnitude, so they are left as they
-    are and their variance stays near zero); the variance is taken over all members and outputs,
-    and the action with the largest one is picked.
+
+def exploration_scores(predictions: th.Tensor, min_prediction_scale: float = 0.05, score: str = "thesis") -> th.Tensor:
+    """
+    How uncertain the ensemble is about each action's future, as Ensemble-DFP explores by it.
+
+    - ``"thesis"`` (section 3.2.2): each action's member predictions are divided by their largest
+      absolute value, so that large measurements do not dominate, unless that value is below
+      ``min_prediction_scale`` (the thesis' v_l: near-zero predictions vary by orders of
+      magnitude, so they are left as they are and their variance stays near zero); the score is
+      the variance over all members and outputs. It also counts how much the members' mean
+      prediction varies across offsets and measurements, which is no disagreement.
+    - ``"disagreement"`` (an option of this package): the members' variance of each output, in
+      the scaled units of ``measurement_scales``, averaged over the outputs; no v_l.
+
+    :param predictions: shape (batch, n_members, n_actions, n_future_steps, n_measurements)
+    :param min_prediction_scale: the thesis' v_l (``"thesis"`` only)
+    :param score: ``"thesis"`` or ``"disagreement"``
+    :return: shape (batch, n_actions)
+    """
+    # (batch, n_actions, n_members, everything a member predicts for that action)
+    per_action = predictions.transpose(1, 2).flatten(3)
+    if score == "disagreement":
+        return per_action.var(dim=2, unbiased=False).mean(dim=2)
+    scale = per_action.abs().amax(dim=(2, 3), keepdim=True)
+    scale = th.where(scale < min_prediction_scale, th.ones_like(scale), scale)
+    return (per_action / scale).flatten(2).var(dim=2, unbiased=False)
+
+
+def most_uncertain_action(
+    predictions: ArrayOrTensor, min_prediction_scale: float = 0.05, score: str = "thesis"
+) -> ArrayOrTensor:
+    """
+    Ensemble-DFP's training-phase action: the action with the largest
+    :func:`exploration_scores` (by default the thesis' rule, section 3.2.2).
 
     :param predictions: shape (batch, n_members, n_actions, n_future_steps, n_measurements),
         a numpy array or a torch tensor
     :param min_prediction_scale: the thesis' v_l
+    :param score: ``"thesis"`` or ``"disagreement"``, see :func:`exploration_scores`
     :return: the most uncertain action of each batch row, shape (batch,), of the input's kind
     """
-    values = th.as_tensor(predictions)
-    # (batch, n_actions, everything the ensemble predicts for that action)
-    per_action = values.transpose(1, 2).flatten(2)
-    scale = per_action.abs().amax(dim=2, keepdim=True)
-    scale = th.where(scale < min_prediction_scale, th.ones_like(scale), scale)
-    actions = (per_action / scale).var(dim=2, unbiased=False).argmax(dim=1)
+    actions = exploration_scores(th.as_tensor(predictions), min_prediction_scale, score).argmax(dim=1)
     return actions.numpy() if isinstance(predictions, np.ndarray) else actions
 
 
@@ -49,6 +71,8 @@ class EnsembleDFPPolicy(DFPPolicy):
     :param min_prediction_scale: the thesis' v_l, see :func:`most_uncertain_action`
     :param uncertainty_exploration: explore by the most uncertain action (the thesis); if False,
         by the ordinary goal-directed policy, as DFP does
+    :param exploration_score: how uncertainty is measured, ``"thesis"`` or ``"disagreement"``
+        (see :func:`exploration_scores`)
 
     See :class:`~sb3_dfp.dfp.policies.DFPPolicy` for the other parameters.
     """
@@ -63,12 +87,16 @@ class EnsembleDFPPolicy(DFPPolicy):
         ensemble_size: int = 5,
         min_prediction_scale: float = 0.05,
         uncertainty_exploration: bool = True,
+        exploration_score: str = "thesis",
         **kwargs: Any,
     ):
         # Read by the network's construction in DFPPolicy.__init__
         self.ensemble_size = as_int("ensemble_size (use DFP for a single predictor)", ensemble_size, minimum=2)
         self.min_prediction_scale = as_float("min_prediction_scale (v_l)", min_prediction_scale, low=0.0)
         self.uncertainty_exploration = uncertainty_exploration
+        self.exploration_score = check_choice("exploration_score", exploration_score, EXPLORATION_SCORES)
+        # Set by EnsembleDFP while it collects: the rows (envs) that act for their goal instead of exploring
+        self.goal_directed_rows: np.ndarray | None = None
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
 
     def _make_streams(self, joint_dim: int, n_copies: int = 1) -> PredictionStreams:
@@ -91,7 +119,13 @@ class EnsembleDFPPolicy(DFPPolicy):
     def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         if deterministic or not self.uncertainty_exploration:
             return super()._predict(observation, deterministic)
-        return most_uncertain_action(self.member_predictions(observation), self.min_prediction_scale)
+        actions = most_uncertain_action(
+            self.member_predictions(observation), self.min_prediction_scale, self.exploration_score
+        )
+        if self.goal_directed_rows is not None and self.goal_directed_rows.any():
+            rows = th.as_tensor(self.goal_directed_rows, device=actions.device)
+            actions = th.where(rows, super()._predict(observation, deterministic=True), actions)
+        return actions
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
@@ -99,6 +133,7 @@ class EnsembleDFPPolicy(DFPPolicy):
             ensemble_size=self.ensemble_size,
             min_prediction_scale=self.min_prediction_scale,
             uncertainty_exploration=self.uncertainty_exploration,
+            exploration_score=self.exploration_score,
         )
         return data
 
