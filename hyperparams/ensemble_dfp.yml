@@ -54,12 +54,20 @@ MiniGridDFP-Medium-v0:
     goal_space: pos-neg
 
 # The counters read at / 5 as before the separate input scales: at / 100 seeds 0 and 1 never
-# found blue in 100k steps (they did at 51k and 75k at / 5; docs/ensemble_dfp.md)
+# found blue in 100k steps (they did at 51k and 75k at / 5; docs/ensemble_dfp.md).
+# Exploration (docs/ensemble_dfp.md, large map diagnosis): no epsilon (random turns in the lava
+# corridor end the walk), a buffer as long as the run (the few blue visits are not evicted), and
+# half of the episodes acting for their goal (they go back to what the members have learned).
+# Blue found in 4 of 5 fresh seeds against 3 of 5 (once each) with the thesis' settings.
 MiniGridDFP-Large-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   measurement_scales: [5.0, 5.0]
   measurement_input_scales: [5.0, 5.0]
+  exploration_initial_eps: 0.0
+  exploration_final_eps: 0.0
+  buffer_size: 100000
+  goal_directed_episodes: 0.5
   env_kwargs:
     goal_space: pos-neg
 
