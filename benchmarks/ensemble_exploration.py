@@ -38,7 +38,7 @@ import torch as th
 from benchmark_utils import report
 
 from sb3_dfp import EnsembleDFP
-from sb3_dfp.ensemble_dfp.policies import exploration_scores, most_uncertain_action
+from sb3_dfp.ensemble_dfp.policies import exploration_scores
 from sb3_dfp.visualize import FORWARD, TURN_LEFT, TURN_RIGHT, _minigrid_observation
 
 ENV_ID = "MiniGridDFP-Large-v0"
@@ -120,11 +120,8 @@ def rule_rollouts(path: Path, n_episodes: int) -> dict[str, Any]:
         observation, _ = env.reset(seed=episode)
         done, x_max = False, 0
         while not done:
-            action = int(
-                most_uncertain_action(
-                    model.predict_member_futures(observation)[None], model.min_prediction_scale, model.exploration_score
-                )[0]
-            )
+            # The policy's own rule, on its scaled predictions (no epsilon: that is the algorithm's)
+            action = int(model.policy.predict(observation, deterministic=False)[0])
             observation, _, terminated, truncated, info = env.step(action)
             done = terminated or truncated
             actions.append(action)
