@@ -6,9 +6,9 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import CombinedExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 
-from sb3_dfp.common.contract import as_float, as_int, check_choice
+from sb3_dfp.common.contract import GOAL_KEY, as_float, as_int, check_choice
 from sb3_dfp.common.torch_layers import DFPCnn, PredictionStreams
-from sb3_dfp.dfp.policies import DFPPolicy
+from sb3_dfp.dfp.policies import DFPPolicy, goal_objective
 
 ArrayOrTensor = TypeVar("ArrayOrTensor", np.ndarray, th.Tensor)
 
@@ -119,12 +119,13 @@ class EnsembleDFPPolicy(DFPPolicy):
     def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         if deterministic or not self.uncertainty_exploration:
             return super()._predict(observation, deterministic)
-        actions = most_uncertain_action(
-            self.member_predictions(observation), self.min_prediction_scale, self.exploration_score
-        )
+        predictions = self.member_predictions(observation)
+        actions = most_uncertain_action(predictions, self.min_prediction_scale, self.exploration_score)
         if self.goal_directed_rows is not None and self.goal_directed_rows.any():
-            rows = th.as_tensor(self.goal_directed_rows, device=actions.device)
-            actions = th.where(rows, super()._predict(observation, deterministic=True), actions)
+            # The goal argmax of the members' mean, from the same forward pass
+            assert isinstance(observation, dict)
+            greedy = goal_objective(self._combine(predictions), observation[GOAL_KEY].float(), self.temporal).argmax(dim=1)
+            actions = th.where(th.as_tensor(self.goal_directed_rows, device=actions.device), greedy, actions)
         return actions
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
