@@ -1,26 +1,30 @@
 """
-ViZDoom health gathering (the DFP paper's D1): mean health at episode end of the greedy policy,
-and the mean episode length (how long it survives), after ``--steps`` env steps, for DFP
-(``CnnPolicy``, the shipped hyperparameters), SB3's DQN at the same budget, and a random policy.
-The paper's DFP reaches 97.7 after 50M+ steps. Needs the ``[vizdoom]`` extra::
+ViZDoom health gathering, the DFP paper's D1 (``--env d1``) and D2 (``--env d2``, the "supreme"
+map with poison vials): mean health at episode end of the greedy policy, and the mean episode
+length (how long it survives), after ``--steps`` env steps, for DFP (``CnnPolicy``, the shipped
+hyperparameters), SB3's DQN and PPO at the same budget, and a random policy; with the training's
+wall-clock time. The paper's DFP reaches 97.7 (D1) and 84.1 (D2) after 50M+ steps. Needs the
+``[vizdoom]`` extra::
 
-    python benchmarks/vizdoom_health.py --algo random dfp dqn --steps 20000 --out docs/results/vizdoom_health.jsonl
+    python benchmarks/vizdoom_health.py --env d1 --algo random dfp dqn ppo --steps 200000 \
+        --out docs/results/vizdoom_health_200k.jsonl
 """
 
 import argparse
+import time
 from typing import Any
 
 import numpy as np
 import torch as th
 from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, report
-from stable_baselines3 import DQN
+from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_dfp.common.contract import MEASUREMENTS_KEY
 
-ENV_ID = "VizdoomDFP-HealthGathering-v1"
+ENV_IDS = {"d1": "VizdoomDFP-HealthGathering-v1", "d2": "VizdoomDFP-HealthGatheringSupreme-v1"}
 # SB3's DQN with the RL Zoo's Atari settings, learning from 1k steps on (the zoo: 100k) for the budget
 DQN_KWARGS = dict(
     policy="MultiInputPolicy",
@@ -34,6 +38,17 @@ DQN_KWARGS = dict(
     exploration_fraction=0.1,
     exploration_final_eps=0.01,
     optimize_memory_usage=False,
+)
+# SB3's PPO with the RL Zoo's Atari settings, for one env (the zoo: 8 envs of 128 steps)
+PPO_KWARGS = dict(
+    policy="MultiInputPolicy",
+    n_steps=1024,
+    n_epochs=4,
+    batch_size=256,
+    learning_rate=2.5e-4,
+    clip_range=0.1,
+    ent_coef=0.01,
+    vf_coef=0.5,
 )
 
 
@@ -69,22 +84,28 @@ def health_at_episode_end(agent: BaseAlgorithm | RandomAgent, env: VecEnv, n_epi
 
 
 def run(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
-    entry = load_entry("dfp", ENV_ID, args.hyperparams if algo == "dfp" else None)
-    env = make_env(entry, ENV_ID, seed)
+    env_id = ENV_IDS[args.env]
+    entry = load_entry("dfp", env_id, args.hyperparams if algo == "dfp" else None)
+    env = make_env(entry, env_id, seed)
     agent: BaseAlgorithm | RandomAgent
     if algo == "random":
         agent = RandomAgent(env)
     elif algo == "dfp":
         agent = make_model("dfp", entry, env, seed)
     else:
-        agent = DQN(env=env, seed=seed, **DQN_KWARGS)  # type: ignore[arg-type]
+        baseline, kwargs = (DQN, DQN_KWARGS) if algo == "dqn" else (PPO, PPO_KWARGS)
+        agent = baseline(env=env, seed=seed, **kwargs)  # type: ignore[arg-type]
+    start = time.perf_counter()
     if algo != "random":
         agent.learn(args.steps)
-    healths, lengths = health_at_episode_end(agent, make_env(entry, ENV_ID, seed + 10_000), args.eval_episodes)
+    train_seconds = time.perf_counter() - start
+    healths, lengths = health_at_episode_end(agent, make_env(entry, env_id, seed + 10_000), args.eval_episodes)
     return {
+        "env": env_id,
         "algo": algo,
         "seed": seed,
         "steps": 0 if algo == "random" else args.steps,
+        "train_seconds": round(train_seconds),
         "mean_health": round(float(np.mean(healths)), 2),
         "mean_episode_length": round(float(np.mean(lengths)), 1),
         "healths": healths,
@@ -93,7 +114,8 @@ def run(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--algo", nargs="+", default=["random", "dfp", "dqn"], choices=["random", "dfp", "dqn"])
+    parser.add_argument("--env", choices=sorted(ENV_IDS), default="d1", help="D1 (health gathering) or D2 (supreme)")
+    parser.add_argument("--algo", nargs="+", default=["random", "dfp", "dqn"], choices=["random", "dfp", "dqn", "ppo"])
     parser.add_argument("--steps", type=int, default=20_000, help="env steps (each repeats the action frame_skip times)")
     parser.add_argument("--eval-episodes", type=int, default=20)
     add_run_arguments(parser, default_seeds=[0])

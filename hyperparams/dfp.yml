@@ -79,6 +79,14 @@ VizdoomDFP-HealthGathering-v1:
     frame_skip: 4
   measurement_scales: [30.0]
 
+# The paper's D2: the same task on a maze with poison vials among the medkits
+VizdoomDFP-HealthGatheringSupreme-v1:
+  n_timesteps: !!float 2e5
+  policy: 'CnnPolicy'
+  env_kwargs:
+    frame_skip: 4
+  measurement_scales: [30.0]
+
 # Three measurements, [ammo, health, kills], goals drawn per episode in [0, 1]^3 (the env's
 # default); the targets scaled as the DFP paper's (ammo / 7.5, health / 30, kills / 1)
 VizdoomDFP-DefendTheCenter-v1:

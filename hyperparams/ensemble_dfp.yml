@@ -78,3 +78,11 @@ VizdoomDFP-HealthGathering-v1:
   env_kwargs:
     frame_skip: 4
   measurement_scales: [30.0]
+
+# The paper's D2: the same task on a maze with poison vials among the medkits
+VizdoomDFP-HealthGatheringSupreme-v1:
+  n_timesteps: !!float 2e5
+  policy: 'CnnPolicy'
+  env_kwargs:
+    frame_skip: 4
+  measurement_scales: [30.0]

@@ -144,12 +144,19 @@ def test_goal_following_diagnosis(tmp_path):
 
 
 @pytest.mark.slow
-def test_vizdoom_benchmark_random_policy(tmp_path):
-    run_script("vizdoom_health.py", "--algo", "random", "--eval-episodes", "2", "--out", "doom.jsonl", folder=tmp_path)
-    (result,) = read_results(tmp_path / "doom.jsonl")
-    assert result["algo"] == "random" and len(result["healths"]) == 2
-    assert result["mean_health"] == pytest.approx(np.mean(result["healths"]), abs=0.01)
-    assert result["mean_episode_length"] > 0
+def test_vizdoom_benchmark_random_policy_and_ppo_on_d2(tmp_path):
+    run_script(
+        "vizdoom_health.py",
+        *("--env", "d2", "--algo", "random", "ppo", "--steps", "300", "--eval-episodes", "2", "--out", "doom.jsonl"),
+        folder=tmp_path,
+    )
+    random_policy, ppo = read_results(tmp_path / "doom.jsonl")
+    assert random_policy["env"] == ppo["env"] == "VizdoomDFP-HealthGatheringSupreme-v1"
+    assert (random_policy["algo"], random_policy["steps"], ppo["algo"], ppo["steps"]) == ("random", 0, "ppo", 300)
+    for result in (random_policy, ppo):
+        assert len(result["healths"]) == 2
+        assert result["mean_health"] == pytest.approx(np.mean(result["healths"]), abs=0.01)
+        assert result["mean_episode_length"] > 0 and result["train_seconds"] >= 0
 
 
 @pytest.mark.slow
@@ -181,6 +188,9 @@ def test_update_efficiency_benchmark_reports_the_achieved_fraction(tmp_path):
 def test_vec_env_scaling_keeps_the_replay_ratio(tmp_path):
     output = run_script(
         "vec_env_scaling.py",
+        "--algo",
+        "dfp",
+        "dqn",
         "--steps",
         "1400",
         "--repeats",
@@ -192,11 +202,17 @@ def test_vec_env_scaling_keeps_the_replay_ratio(tmp_path):
         "DummyVecEnv",
         folder=tmp_path,
     )
-    table = [line.split() for line in output.splitlines() if line.startswith(("training", "collection only"))]
-    gradient_steps = {(row[0], int(row[-4])): int(row[-3]) for row in table}
-    # As many gradient steps with 2 envs as with 1 (the same env steps in all), none when only collecting
-    assert gradient_steps[("training", 1)] == gradient_steps[("training", 2)] == (1400 - 1000) // 4
-    assert gradient_steps[("collection", 1)] == gradient_steps[("collection", 2)] == 0
+    table = [line.split() for line in output.splitlines() if line.startswith(("dfp ", "dqn "))]
+    # algo, loop (one or two words), vec env, envs, gradient steps, ...
+    gradient_steps = {}
+    for row in table:
+        vec_env_column = row.index("DummyVecEnv")
+        gradient_steps[(row[0], row[1], int(row[vec_env_column + 1]))] = int(row[vec_env_column + 2])
+    # As many gradient steps with 2 envs as with 1 (the same env steps in all), as many for DQN
+    # (DFP's settings), none when only collecting
+    for algo in ("dfp", "dqn"):
+        assert gradient_steps[(algo, "training", 1)] == gradient_steps[(algo, "training", 2)] == (1400 - 1000) // 4
+        assert gradient_steps[(algo, "collection", 1)] == gradient_steps[(algo, "collection", 2)] == 0
 
 
 def test_the_training_clock_leaves_the_evaluations_out():
