@@ -179,6 +179,43 @@ def test_save_load_round_trip(tmp_path):
     assert loaded.num_timesteps >= 500
 
 
+def test_collection_acts_as_predict_does():
+    # learn()'s acting path skips predict()'s checks and copies: the same actions for the same observations
+    model = small_model(env=make_vec_env(corridor_env, n_envs=4))
+    model._last_obs = {key: np.asarray(value) for key, value in random_observations(4).items()}
+    model.num_timesteps = model.learning_starts
+    for exploration_rate in (0.0, 0.5):
+        model.exploration_rate = exploration_rate
+        np.random.seed(0)
+        expected = model.predict(model._last_obs)[0]
+        np.random.seed(0)
+        actions, buffer_actions = model._sample_action(model.learning_starts, n_envs=4)
+        np.testing.assert_array_equal(actions, expected)
+        np.testing.assert_array_equal(buffer_actions, expected)
+
+
+def test_stored_transitions_are_those_sb3_would_store():
+    # DFP copies only the next measurements; the buffer then holds what SB3's own method stores
+    env = DummyVecEnv([lambda: corridor_env(max_steps=5), lambda: corridor_env(max_steps=7)])
+    model = small_model(env=env)
+    ours, theirs = (type(model.replay_buffer)(100, env.observation_space, env.action_space, n_envs=2) for _ in range(2))
+    obs = env.reset()
+    for _ in range(23):
+        actions = np.random.randint(3, size=2)
+        next_obs, rewards, dones, infos = env.step(actions)
+        model._last_obs = obs
+        DFP._store_transition(model, ours, actions, next_obs, rewards, dones, infos)
+        assert model._last_obs is next_obs
+        model._last_obs = obs
+        super(DFP, model)._store_transition(theirs, actions, next_obs, rewards, dones, infos)
+        obs = next_obs
+    assert ours.pos == theirs.pos == 23 and ours.dones.sum() == 4 + 3  # ends of different lengths per env
+    for key in ours.observations:
+        np.testing.assert_array_equal(ours.observations[key][:23], theirs.observations[key][:23])
+    np.testing.assert_array_equal(ours.next_observations["measurements"], theirs.next_observations["measurements"])
+    np.testing.assert_array_equal(ours.rows_to_episode_end, theirs.rows_to_episode_end)
+
+
 def test_same_seed_same_run():
     def run(seed):
         model = small_model(seed=seed, train_freq=1)

@@ -355,6 +355,36 @@ class DFP(OffPolicyAlgorithm):
         if truncate_last_traj:
             self.replay_buffer.truncate_last_trajectory()
 
+    def _store_transition(
+        self,
+        replay_buffer: Any,
+        buffer_action: np.ndarray,
+        new_obs: Any,
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        """
+        As SB3's, but of the next observations only the measurements are copied, the one key the
+        replay buffer keeps of them (SB3 deep-copies the whole observation at every step). The
+        measurements are never normalised (``_wrap_env`` refuses it), so a terminal one is stored as it is.
+        """
+        if self._vec_normalize_env is not None:
+            new_original_obs = self._vec_normalize_env.get_original_obs()
+            reward_ = self._vec_normalize_env.get_original_reward()
+        else:
+            self._last_original_obs, new_original_obs, reward_ = self._last_obs, new_obs, reward
+        # An env whose episode ended was reset: its last measurements are in the terminal observation
+        next_measurements = np.array(new_original_obs[MEASUREMENTS_KEY])
+        for env_index in np.flatnonzero(dones):
+            terminal_observation = infos[env_index].get("terminal_observation")
+            if terminal_observation is not None:
+                next_measurements[env_index] = terminal_observation[MEASUREMENTS_KEY]
+        replay_buffer.add(self._last_original_obs, {MEASUREMENTS_KEY: next_measurements}, buffer_action, reward_, dones, infos)
+        self._last_obs = new_obs
+        if self._vec_normalize_env is not None:
+            self._last_original_obs = new_original_obs
+
     def _on_step(self) -> None:
         """Update the exploration rate, after each step in the environment."""
         self.exploration_rate = self.exploration_schedule(self._current_progress_remaining)
@@ -433,15 +463,40 @@ class DFP(OffPolicyAlgorithm):
         assert isinstance(observation, dict)
         vectorized = self.policy.is_vectorized_observation(observation)
         n_batch = len(observation[MEASUREMENTS_KEY]) if vectorized else 1
+
+        def policy_actions() -> np.ndarray:
+            return np.reshape(self.policy.predict(observation, state, episode_start, deterministic)[0], n_batch)
+
+        actions = self._epsilon_greedy(n_batch, policy_actions)
+        return (actions if vectorized else actions[0]), state
+
+    def _epsilon_greedy(self, n_batch: int, policy_actions: Callable[[], np.ndarray]) -> np.ndarray:
+        """Each of ``n_batch`` rows takes a random action with probability ``exploration_rate``, the others the policy's."""
+        if self.exploration_rate == 0.0:
+            return policy_actions()
         explore = np.random.rand(n_batch) < self.exploration_rate
         random_actions = np.random.randint(int(self.action_space.n), size=n_batch)  # type: ignore[attr-defined]
         if explore.all():
             # No need for a forward pass
-            actions = random_actions
-        else:
-            actions, state = self.policy.predict(observation, state, episode_start, deterministic)
-            actions = np.where(explore, random_actions, np.reshape(actions, n_batch))
-        return (actions if vectorized else actions[0]), state
+            return random_actions
+        return np.where(explore, random_actions, policy_actions())
+
+    def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        if self.num_timesteps < learning_starts:
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+        # The VecEnv's own observations, of the model's space: to the network without predict()'s
+        # checks and copies, which cost more than the forward pass of a small network
+        assert isinstance(self._last_obs, dict)
+        observation = self._last_obs
+
+        def policy_actions() -> np.ndarray:
+            self.policy.set_training_mode(False)
+            obs_tensor = {key: th.as_tensor(value, device=self.device) for key, value in observation.items()}
+            with th.no_grad():
+                return self.policy._predict(obs_tensor, deterministic=False).cpu().numpy()
+
+        actions = self._epsilon_greedy(n_envs, policy_actions)
+        return actions, actions
 
     def predict_future(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """

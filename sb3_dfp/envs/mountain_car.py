@@ -45,7 +45,9 @@ class MountainCarMeasure(Measure):
 
     def __call__(self, observation: Any, reward: float, info: dict[str, Any]) -> np.ndarray:
         self.episode_return += reward
-        return self.of_state(np.asarray(observation[0]), np.asarray(observation[1]), np.asarray(self.episode_return))
+        # (one state: plain floats, at a fraction of of_state's numpy overhead, paid at every env step)
+        values = self._values(float(observation[0]), float(observation[1]), self.episode_return)
+        return np.array([values[name] for name in self.names], dtype=np.float32)
 
     def of_state(self, position: np.ndarray, velocity: np.ndarray, episode_return: np.ndarray) -> np.ndarray:
         """
@@ -53,13 +55,14 @@ class MountainCarMeasure(Measure):
 
         :return: shape ``(*position.shape, n_measurements)``
         """
-        values = {
-            "position": position,
-            "velocity": velocity,
-            "return": episode_return,
-            "energy": np.where(position >= _GOAL_POSITION, _MAX_ENERGY, _GRAVITY * np.sin(3 * position) / 3 + velocity**2 / 2),
-        }
+        values = self._values(position, velocity, episode_return)
         return np.stack([np.broadcast_to(values[name], position.shape) for name in self.names], axis=-1)
+
+    @staticmethod
+    def _values(position: Any, velocity: Any, episode_return: Any) -> dict[str, Any]:
+        """Every available measurement, of floats or of arrays."""
+        energy = np.where(position >= _GOAL_POSITION, _MAX_ENERGY, _GRAVITY * np.sin(3 * position) / 3 + velocity**2 / 2)
+        return {"position": position, "velocity": velocity, "return": episode_return, "energy": energy}
 
 
 class MountainCarMeasurements(MeasurementWrapper):
