@@ -182,24 +182,28 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         n_written: np.ndarray,
         env: VecNormalize | None = None,
     ) -> MultiHorizonReplayBufferSamples:
-        steps = np.asarray(self.future_steps)[None, :]
         # m[t + k] is the next measurement of row t + k - 1, or, past the episode's end,
         # of its last row (the final observation), which is repeated after a termination
-        source = np.minimum(steps - 1, episode_end[:, None])
-        past_end = steps - 1 > episode_end[:, None]
+        offsets = np.asarray(self.future_steps)[None, :] - 1
+        source = np.minimum(offsets, episode_end[:, None])
+        past_end = offsets > episode_end[:, None]
         last_row = (rows + np.minimum(episode_end, self._window - 1)) % self.buffer_size
         unknown_future = np.logical_or(self.mask_after_termination, self.timeouts[last_row, env_indices] > 0)
         target_mask = (source < n_written[:, None]) & ~(past_end & unknown_future[:, None])
 
-        future = self.next_observations[MEASUREMENTS_KEY][(rows[:, None] + source) % self.buffer_size, env_indices[:, None]]
-        current = self.observations[MEASUREMENTS_KEY][rows, env_indices]
-        targets = np.where(target_mask[..., None], future - current[:, None, :], 0.0).astype(np.float32)
+        # (rows x envs flattened: one take() instead of a broadcast two-index gather, about twice as fast)
+        next_measurements = self.next_observations[MEASUREMENTS_KEY]
+        flat_index = ((rows[:, None] + source) % self.buffer_size) * self.n_envs + env_indices[:, None]
+        future = np.take(next_measurements.reshape(-1, next_measurements.shape[-1]), flat_index, axis=0)
+        targets = (future - self.observations[MEASUREMENTS_KEY][rows, env_indices][:, None, :]).astype(np.float32, copy=False)
+        targets[~target_mask] = 0.0
 
         obs = self._normalize_obs({key: obs[rows, env_indices] for key, obs in self.observations.items()}, env)
         assert isinstance(obs, dict)
+        # Every array here is a new one (fancy indexing copies): the tensors may share their memory
         return MultiHorizonReplayBufferSamples(
-            observations={key: self.to_torch(value) for key, value in obs.items()},
-            actions=self.to_torch(self.actions[rows, env_indices]),
-            targets=self.to_torch(targets),
-            target_mask=th.as_tensor(target_mask, device=self.device),
+            observations={key: self.to_torch(value, copy=False) for key, value in obs.items()},
+            actions=self.to_torch(self.actions[rows, env_indices], copy=False),
+            targets=self.to_torch(targets, copy=False),
+            target_mask=self.to_torch(target_mask, copy=False),
         )
