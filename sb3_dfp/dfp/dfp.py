@@ -1,7 +1,6 @@
 import io
 import pathlib
 import warnings
-from collections import defaultdict
 from collections.abc import Callable, Sequence
 from typing import Any, ClassVar, TypeVar
 
@@ -393,8 +392,12 @@ class DFP(OffPolicyAlgorithm):
     def _sample_replay(self, batch_size: int) -> MultiHorizonReplayBufferSamples:
         return self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
 
-    def _prediction_loss(self, replay_data: MultiHorizonReplayBufferSamples) -> tuple[th.Tensor, dict[str, float]]:
+    def _prediction_loss(
+        self, replay_data: MultiHorizonReplayBufferSamples, with_statistics: bool = True
+    ) -> tuple[th.Tensor, dict[str, float]]:
         """
+        :param with_statistics: compute the statistics too (``train()`` asks for them on its last
+            gradient step only: the loss does not need them)
         :return: the loss on a sampled batch, and statistics to log (as ``train/<name>``)
         """
         predictions = self.policy(replay_data.observations)
@@ -422,12 +425,12 @@ class DFP(OffPolicyAlgorithm):
         # Update learning rate according to schedule
         self._update_learning_rate(self.policy.optimizer)
 
-        losses, statistics = [], defaultdict(list)
-        for _ in range(gradient_steps):
-            loss, step_statistics = self._prediction_loss(self._sample_replay(batch_size))
+        losses, statistics = [], {}
+        for step in range(gradient_steps):
+            last_step = step == gradient_steps - 1
+            loss, step_statistics = self._prediction_loss(self._sample_replay(batch_size), with_statistics=last_step)
             losses.append(loss.item())
-            for name, value in step_statistics.items():
-                statistics[name].append(value)
+            statistics.update(step_statistics)
 
             self.policy.optimizer.zero_grad()
             loss.backward()
@@ -436,8 +439,8 @@ class DFP(OffPolicyAlgorithm):
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/loss", np.mean(losses))
-        for name, values in statistics.items():
-            self.logger.record(f"train/{name}", np.mean(values))
+        for name, value in statistics.items():
+            self.logger.record(f"train/{name}", value)
 
     def predict(
         self,

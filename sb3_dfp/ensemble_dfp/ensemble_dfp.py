@@ -144,7 +144,9 @@ class EnsembleDFP(DFP):
         if self._goal_directed_envs is not None and dones.any():
             self._goal_directed_envs[dones] = np.random.rand(int(dones.sum())) < self.goal_directed_episodes
 
-    def _prediction_loss(self, replay_data: MultiHorizonReplayBufferSamples) -> tuple[th.Tensor, dict[str, float]]:
+    def _prediction_loss(
+        self, replay_data: MultiHorizonReplayBufferSamples, with_statistics: bool = True
+    ) -> tuple[th.Tensor, dict[str, float]]:
         # One shared batch; each member learns as one DFP would (on its own share with bootstrap)
         predictions = self.policy.member_predictions(replay_data.observations)
         index = replay_data.actions.long().view(-1, 1, 1, 1, 1).expand(-1, self.ensemble_size, 1, *predictions.shape[3:])
@@ -153,6 +155,8 @@ class EnsembleDFP(DFP):
         if self.bootstrap and isinstance(replay_data, BootstrapReplayBufferSamples):
             mask = mask & replay_data.member_mask.unsqueeze(2)
         loss = self._masked_mse(taken, replay_data.targets.unsqueeze(1), mask)
+        if not with_statistics:
+            return loss, {}
         # The members' disagreement on the same states, in scaled units: it fades as they learn
         return loss, {"ensemble_variance": predictions.detach().var(dim=1, unbiased=False).mean().item()}
 
