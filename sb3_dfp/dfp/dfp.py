@@ -12,7 +12,7 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
-from stable_baselines3.common.utils import FloatSchedule, LinearSchedule
+from stable_baselines3.common.utils import FloatSchedule, LinearSchedule, obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
 from sb3_dfp.common.buffers import MultiHorizonReplayBuffer, MultiHorizonReplayBufferSamples
@@ -494,9 +494,8 @@ class DFP(OffPolicyAlgorithm):
 
         def policy_actions() -> np.ndarray:
             self.policy.set_training_mode(False)
-            obs_tensor = {key: th.as_tensor(value, device=self.device) for key, value in observation.items()}
             with th.no_grad():
-                return self.policy._predict(obs_tensor, deterministic=False).cpu().numpy()
+                return self.policy._predict(obs_as_tensor(observation, self.device), deterministic=False).cpu().numpy()
 
         actions = self._epsilon_greedy(n_envs, policy_actions)
         return actions, actions
