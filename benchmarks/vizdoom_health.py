@@ -3,8 +3,9 @@ ViZDoom health gathering, the DFP paper's D1 (``--env d1``) and D2 (``--env d2``
 map with poison vials): mean health at episode end of the greedy policy, and the mean episode
 length (how long it survives), after ``--steps`` env steps, for DFP (``CnnPolicy``, the shipped
 hyperparameters), SB3's DQN and PPO at the same budget, and a random policy; with the training's
-wall-clock time. The paper's DFP reaches 97.7 (D1) and 84.1 (D2) after 50M+ steps. Needs the
-``[vizdoom]`` extra::
+wall-clock time. With ``--eval-every N`` the greedy policy is also tested every N steps while it
+trains (whether what it learned early is kept; the tests' time is not counted as training time).
+The paper's DFP reaches 97.7 (D1) and 84.1 (D2) after 50M+ steps. Needs the ``[vizdoom]`` extra::
 
     python benchmarks/vizdoom_health.py --env d1 --algo random dfp dqn ppo --steps 200000 \
         --out docs/results/vizdoom_health_200k.jsonl
@@ -19,6 +20,7 @@ import torch as th
 from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, report
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv
 
@@ -83,6 +85,33 @@ def health_at_episode_end(agent: BaseAlgorithm | RandomAgent, env: VecEnv, n_epi
     return healths, list(lengths)  # type: ignore[arg-type]
 
 
+class HealthCurve(BaseCallback):
+    """
+    Tests the greedy policy every ``every`` steps while it trains (``health_at_episode_end`` on its
+    own env), and keeps the time the tests take apart from the training's.
+    """
+
+    def __init__(self, env: VecEnv, every: int, n_episodes: int) -> None:
+        super().__init__()
+        self.env, self.every, self.n_episodes = env, every, n_episodes
+        self.evaluations: list[dict[str, float]] = []
+        self.seconds = 0.0
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.every == 0:
+            start = time.perf_counter()
+            healths, lengths = health_at_episode_end(self.model, self.env, self.n_episodes)
+            self.evaluations.append(
+                {
+                    "steps": self.num_timesteps,
+                    "mean_health": round(float(np.mean(healths)), 2),
+                    "mean_episode_length": round(float(np.mean(lengths)), 1),
+                }
+            )
+            self.seconds += time.perf_counter() - start
+        return True
+
+
 def run(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     env_id = ENV_IDS[args.env]
     entry = load_entry("dfp", env_id, args.hyperparams if algo == "dfp" else None)
@@ -95,12 +124,15 @@ def run(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     else:
         baseline, kwargs = (DQN, DQN_KWARGS) if algo == "dqn" else (PPO, PPO_KWARGS)
         agent = baseline(env=env, seed=seed, **kwargs)  # type: ignore[arg-type]
+    curve = None
     start = time.perf_counter()
     if algo != "random":
-        agent.learn(args.steps)
-    train_seconds = time.perf_counter() - start
+        if args.eval_every:
+            curve = HealthCurve(make_env(entry, env_id, seed + 10_000), args.eval_every, args.eval_episodes)
+        agent.learn(args.steps, callback=curve)
+    train_seconds = time.perf_counter() - start - (curve.seconds if curve else 0.0)
     healths, lengths = health_at_episode_end(agent, make_env(entry, env_id, seed + 10_000), args.eval_episodes)
-    return {
+    result = {
         "env": env_id,
         "algo": algo,
         "seed": seed,
@@ -110,6 +142,9 @@ def run(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
         "mean_episode_length": round(float(np.mean(lengths)), 1),
         "healths": healths,
     }
+    if curve is not None:
+        result["evaluations"] = curve.evaluations
+    return result
 
 
 def main() -> None:
@@ -118,6 +153,9 @@ def main() -> None:
     parser.add_argument("--algo", nargs="+", default=["random", "dfp", "dqn"], choices=["random", "dfp", "dqn", "ppo"])
     parser.add_argument("--steps", type=int, default=20_000, help="env steps (each repeats the action frame_skip times)")
     parser.add_argument("--eval-episodes", type=int, default=20)
+    parser.add_argument(
+        "--eval-every", type=int, default=0, help="also test every N steps while training (0: at the end only)"
+    )
     add_run_arguments(parser, default_seeds=[0])
     args = parser.parse_args()
     th.set_num_threads(1)

@@ -144,19 +144,24 @@ def test_goal_following_diagnosis(tmp_path):
 
 
 @pytest.mark.slow
-def test_vizdoom_benchmark_random_policy_and_ppo_on_d2(tmp_path):
+def test_vizdoom_benchmark_random_policy_ppo_and_dfp_on_d2_with_a_health_curve(tmp_path):
     run_script(
         "vizdoom_health.py",
-        *("--env", "d2", "--algo", "random", "ppo", "--steps", "300", "--eval-episodes", "2", "--out", "doom.jsonl"),
+        *("--env", "d2", "--algo", "random", "ppo", "dfp", "--steps", "300", "--eval-episodes", "2"),
+        *("--eval-every", "150", "--out", "doom.jsonl"),
         folder=tmp_path,
     )
-    random_policy, ppo = read_results(tmp_path / "doom.jsonl")
-    assert random_policy["env"] == ppo["env"] == "VizdoomDFP-HealthGatheringSupreme-v1"
+    random_policy, ppo, dfp = read_results(tmp_path / "doom.jsonl")
+    assert random_policy["env"] == ppo["env"] == dfp["env"] == "VizdoomDFP-HealthGatheringSupreme-v1"
     assert (random_policy["algo"], random_policy["steps"], ppo["algo"], ppo["steps"]) == ("random", 0, "ppo", 300)
-    for result in (random_policy, ppo):
+    for result in (random_policy, ppo, dfp):
         assert len(result["healths"]) == 2
         assert result["mean_health"] == pytest.approx(np.mean(result["healths"]), abs=0.01)
         assert result["mean_episode_length"] > 0 and result["train_seconds"] >= 0
+    # Tested while training: DFP at its steps; PPO collects whole rollouts, so past its budget too
+    assert "evaluations" not in random_policy
+    assert [point["steps"] for point in dfp["evaluations"]] == [150, 300]
+    assert all(point["steps"] % 150 == 0 and point["mean_episode_length"] > 0 for point in ppo["evaluations"])
 
 
 @pytest.mark.slow
