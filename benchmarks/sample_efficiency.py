@@ -94,6 +94,7 @@ def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> dict[str, 
         "final_at": int(results["timesteps"][-1]),
         "stayed_solved": stayed_solved(results),
         "budget": int(budget),
+        **({"hyperparams": args.hyperparams} if args.hyperparams else {}),
     }
 
 

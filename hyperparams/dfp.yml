@@ -36,8 +36,7 @@ CartPole-v1:
   exploration_fraction: 0.2
   exploration_final_eps: 0.05
 
-# The thesis' maps: measurements [green, blue] goals reached (the counters are read as inputs
-# at DFP's default input scale, 100, so a count of 20 is no input the network has not seen)
+# The thesis' maps: measurements [green, blue] goals reached
 # As for the medium map: with the thesis' rate and coefficients 2 of 5 seeds settled on a 14-goal
 # path for good (docs/dfp.md)
 MiniGridDFP-Small-v0:
@@ -45,6 +44,9 @@ MiniGridDFP-Small-v0:
   policy: 'MlpPolicy'
   learning_starts: 1000
   measurement_scales: [5.0, 5.0]
+  # Counts reached only in an episode's last steps, where the long offsets' targets are masked by
+  # the time limit, swayed the argmax at / 100 (a kept optimum slipped at the end): read at / 1000
+  measurement_input_scales: [1000.0, 1000.0]
   learning_rate: !!float 1e-3
   temporal_coefficients: 'uniform'
   exploration_final_eps: 0.05

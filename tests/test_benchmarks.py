@@ -17,10 +17,13 @@ BENCHMARKS = Path(__file__).parent.parent / "benchmarks"
 sys.path.insert(0, str(BENCHMARKS))
 from ensemble_exploration import score_parts  # noqa: E402
 from minigrid_maps import first_optimum_and_kept  # noqa: E402
+from mountain_car_action_values import Counterfactual  # noqa: E402
 from prediction_errors import episode_statistics  # noqa: E402
 from sample_efficiency import TimedEvalCallback, stayed_solved  # noqa: E402
 
+from sb3_dfp import DFP  # noqa: E402
 from sb3_dfp.ensemble_dfp.policies import exploration_scores  # noqa: E402
+from sb3_dfp.envs import MountainCarEnergyMeasurements  # noqa: E402
 
 
 def run_script(name: str, *arguments: str, folder: Path) -> str:
@@ -53,6 +56,30 @@ def test_stayed_solved_counts_the_evaluations_after_the_first_solve(mean_rewards
 )
 def test_small_map_optimum_and_whether_it_is_kept(green_goals, expected):
     assert first_optimum_and_kept(np.array(green_goals, dtype=float)) == expected
+
+
+def test_counterfactual_of_the_action_taken_replays_the_real_episode():
+    # An untrained model's greedy policy is deterministic: put in the real episode's first state,
+    # the counterfactual car must earn the objective the real measurements show at the offsets
+    env = MountainCarEnergyMeasurements(gym.make("MountainCar-v0"))
+    scales = [0.5, 0.05, 0.0005, 10.0]  # the shipped entry's: energy changes weigh as much as the time's
+    model = DFP("MlpPolicy", env, temporal_coefficients="uniform", measurement_scales=scales, seed=0)
+    counterfactual = Counterfactual(model, env.measure, env.goal)
+    observation, _ = env.reset(seed=3)
+    start_state = np.array(env.unwrapped.state)
+    first_action = int(model.predict(observation, deterministic=True)[0])
+    measurements = [observation["measurements"]]
+    for _ in range(max(model.future_steps)):
+        observation, *_ = env.step(model.predict(observation, deterministic=True)[0])
+        measurements.append(observation["measurements"])
+    changes = np.array(measurements)[list(model.future_steps)] - measurements[0]
+    expected = (changes * counterfactual.weights).sum()
+    assert counterfactual.actual_objective(start_state, 0.0, first_action) == pytest.approx(expected, rel=1e-4)
+    # Another first action leads elsewhere; the predictions are the model's own
+    other = (first_action + 1) % 3
+    assert counterfactual.actual_objective(start_state, 0.0, other) != pytest.approx(expected, rel=1e-4)
+    predicted = counterfactual.predicted_objectives(start_state, 0.0)
+    assert predicted.shape == (3,) and int(np.argmax(predicted)) == first_action
 
 
 @pytest.mark.slow
