@@ -70,6 +70,7 @@ def sample_dfp_params(trial: optuna.Trial, n_actions: int, n_envs: int, addition
         "subsample_steps": trial.suggest_categorical("subsample_steps", [1, 2, 4]),
         "exploration_fraction": trial.suggest_float("exploration_fraction", 0.05, 0.6),
         "exploration_final_eps": trial.suggest_float("exploration_final_eps", 0.0, 0.2),
+        "exploration_duration": trial.suggest_categorical("exploration_duration", [1, 4, 16, 64]),
         # Presets fit any number of future steps, so no combination is invalid
         "temporal_coefficients": trial.suggest_categorical("temporal_coefficients", list(TEMPORAL_PRESETS)),
         "net_arch": trial.suggest_categorical("net_arch", list(NET_ARCHS)),

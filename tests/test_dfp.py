@@ -194,6 +194,51 @@ def test_collection_acts_as_predict_does():
         np.testing.assert_array_equal(buffer_actions, expected)
 
 
+def test_temporally_extended_exploration_holds_random_actions(tmp_path):
+    model = small_model(env=make_vec_env(corridor_env, n_envs=2), exploration_duration=8, seed=0)
+    model._setup_learn(1000)
+    model.num_timesteps = model.learning_starts
+    # The policy's action is constant here: the steps that take another one are random
+    model.exploration_rate = 0.0
+    greedy = model._sample_action(model.learning_starts, n_envs=2)[0]
+    model.exploration_rate = 0.3
+    durations, random_steps = [], 0
+    for _ in range(4000):
+        held_before = model._held_steps.copy()
+        actions = model._sample_action(model.learning_starts, n_envs=2)[0]
+        started = (held_before == 0) & (model._held_steps > 0)
+        # A hold of n steps leaves n - 1 to go; the envs holding one take its action
+        durations.extend(model._held_steps[started] + 1)
+        holding = (held_before > 0) | started
+        np.testing.assert_array_equal(actions[holding], model._held_actions[holding])
+        random_steps += int(np.sum(actions != greedy))
+    counts = np.bincount(durations, minlength=9)
+    assert max(durations) == 8
+    # P(n) ~ 1 / n^2: twice as many holds of 2 steps as of 3 (9 / 4), of 2 as of 4 (16 / 4)
+    assert 1.7 < counts[2] / counts[3] < 2.9
+    assert 3.0 < counts[2] / counts[4] < 5.5
+    # More steps are random than with one-step epsilon-greedy at the same rate (0.3 x 2 / 3 = 0.2):
+    # holds of 1.78 steps on average start at 30% of the free steps, 43% of the steps held, 2 / 3 of them not greedy
+    assert 0.25 < random_steps / 8000 < 0.33
+
+    # An episode's end drops the held action
+    model._held_steps[:] = 5
+    model._store_transition(model.replay_buffer, greedy, model._last_obs, np.zeros(2), np.array([True, False]), [{}, {}])
+    np.testing.assert_array_equal(model._held_steps, [0, 5])
+
+    # A saved model holds nothing: a loaded one starts without held actions, for its own envs
+    model.save(tmp_path / "model")
+    loaded = DFP.load(tmp_path / "model", env=make_vec_env(corridor_env, n_envs=3))
+    assert loaded.exploration_duration == 8 and len(loaded._held_steps) == 0
+    loaded.learn(200, reset_num_timesteps=False)
+    assert len(loaded._held_steps) == 3
+
+
+def test_exploration_duration_is_checked():
+    with pytest.raises(ValueError, match="exploration_duration"):
+        small_model(exploration_duration=0)
+
+
 def test_stored_transitions_are_those_sb3_would_store():
     # DFP copies only the next measurements; the buffer then holds what SB3's own method stores
     env = DummyVecEnv([lambda: corridor_env(max_steps=5), lambda: corridor_env(max_steps=7)])

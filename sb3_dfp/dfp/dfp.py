@@ -75,6 +75,12 @@ class DFP(OffPolicyAlgorithm):
     :param exploration_fraction: fraction of entire training period over which the exploration rate is reduced
     :param exploration_initial_eps: initial value of random action probability
     :param exploration_final_eps: final value of random action probability
+    :param exploration_duration: The longest a random action is held while collecting: an env that
+        explores (probability ``exploration_rate``, when it holds no random action) takes one random
+        action for a number of steps drawn from a zeta distribution of exponent 2 truncated at this
+        value, then acts by the policy again (temporally-extended epsilon-greedy, Dabney et al., 2021,
+        https://arxiv.org/abs/2006.01782). 1 is the paper's epsilon-greedy; ``predict()`` (stateless) always
+        uses it
     :param replay_buffer_class: Replay buffer class to use (a ``MultiHorizonReplayBuffer``)
     :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation
         (for instance ``mask_after_termination=True`` for the DFP paper's targets)
@@ -131,6 +137,7 @@ class DFP(OffPolicyAlgorithm):
         exploration_fraction: float = 0.5,
         exploration_initial_eps: float = 1.0,
         exploration_final_eps: float = 0.15,
+        exploration_duration: int = 1,
         replay_buffer_class: type[MultiHorizonReplayBuffer] | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
@@ -189,8 +196,12 @@ class DFP(OffPolicyAlgorithm):
         self.exploration_initial_eps = exploration_initial_eps
         self.exploration_final_eps = exploration_final_eps
         self.exploration_fraction = exploration_fraction
+        self.exploration_duration = exploration_duration
         # "epsilon" for the epsilon-greedy exploration
         self.exploration_rate = 0.0
+        # Per env: the random action being held and for how many more steps (exploration_duration > 1)
+        self._held_actions = np.zeros(0, dtype=np.int64)
+        self._held_steps = np.zeros(0, dtype=np.int64)
 
         if _init_setup_model:
             self._setup_model()
@@ -238,6 +249,7 @@ class DFP(OffPolicyAlgorithm):
         self.learning_starts = as_int("learning_starts", self.learning_starts, minimum=0)
         self.gradient_steps = as_int("gradient_steps", self.gradient_steps, minimum=-1)
         self.min_horizon = as_int("min_horizon", self.min_horizon, minimum=1)
+        self.exploration_duration = as_int("exploration_duration", self.exploration_duration, minimum=1)
         if isinstance(self.train_freq, int | float | str):
             self.train_freq = as_int("train_freq", self.train_freq, minimum=1)
         if not callable(self.learning_rate):
@@ -327,6 +339,10 @@ class DFP(OffPolicyAlgorithm):
         if self.replay_buffer is not None and (reset_num_timesteps or self._last_obs is None):
             # The envs are about to be reset: the stored episodes end here
             self.replay_buffer.truncate_last_trajectory()
+        if reset_num_timesteps or self._last_obs is None or len(self._held_steps) != self.n_envs:
+            # New episodes: no random action is held
+            self._held_actions = np.zeros(self.n_envs, dtype=np.int64)
+            self._held_steps = np.zeros(self.n_envs, dtype=np.int64)
         return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
 
     def load_replay_buffer(
@@ -380,6 +396,9 @@ class DFP(OffPolicyAlgorithm):
             if terminal_observation is not None:
                 next_measurements[env_index] = terminal_observation[MEASUREMENTS_KEY]
         replay_buffer.add(self._last_original_obs, {MEASUREMENTS_KEY: next_measurements}, buffer_action, reward_, dones, infos)
+        if self.exploration_duration > 1:
+            # A held random action ends with its episode
+            self._held_steps[dones] = 0
         self._last_obs = new_obs
         if self._vec_normalize_env is not None:
             self._last_original_obs = new_original_obs
@@ -497,8 +516,30 @@ class DFP(OffPolicyAlgorithm):
             with th.no_grad():
                 return self.policy._predict(obs_as_tensor(observation, self.device), deterministic=False).cpu().numpy()
 
-        actions = self._epsilon_greedy(n_envs, policy_actions)
+        if self.exploration_duration == 1:
+            actions = self._epsilon_greedy(n_envs, policy_actions)
+        else:
+            actions = self._temporally_extended_epsilon_greedy(policy_actions)
         return actions, actions
+
+    def _temporally_extended_epsilon_greedy(self, policy_actions: Callable[[], np.ndarray]) -> np.ndarray:
+        """
+        Each env that holds no random action starts holding one with probability ``exploration_rate``,
+        for a duration n in [1, ``exploration_duration``] with P(n) proportional to 1 / n^2; the envs
+        holding one take it, the others the policy's action.
+        """
+        starting = (self._held_steps == 0) & (np.random.rand(self.n_envs) < self.exploration_rate)
+        n_starting = int(starting.sum())
+        if n_starting:
+            durations = np.arange(1, self.exploration_duration + 1)
+            probabilities = 1.0 / durations**2
+            self._held_steps[starting] = np.random.choice(durations, size=n_starting, p=probabilities / probabilities.sum())
+            self._held_actions[starting] = np.random.randint(int(self.action_space.n), size=n_starting)  # type: ignore[attr-defined]
+        holding = self._held_steps > 0
+        self._held_steps[holding] -= 1
+        if holding.all():
+            return self._held_actions.copy()
+        return np.where(holding, self._held_actions, policy_actions())
 
     def predict_future(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """
@@ -539,6 +580,10 @@ class DFP(OffPolicyAlgorithm):
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )
+
+    def _excluded_save_params(self) -> list[str]:
+        # The held random actions belong to the episodes being collected, which a saved model does not keep
+        return [*super()._excluded_save_params(), "_held_actions", "_held_steps"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], []
