@@ -1,14 +1,15 @@
 """
 ViZDoom health gathering, the DFP paper's D1 (``--env d1``) and D2 (``--env d2``, the "supreme"
 map with poison vials): mean health at episode end of the greedy policy, and the mean episode
-length (how long it survives), after ``--steps`` env steps, for DFP (``CnnPolicy``, the shipped
+length (how long it survives), after ``--steps`` env steps (default: the DFP entry's
+``n_timesteps``, for every agent), for DFP (``CnnPolicy``, the shipped
 hyperparameters), SB3's DQN and PPO at the same budget, and a random policy; with the training's
 wall-clock time. With ``--eval-every N`` the greedy policy is also tested every N steps while it
 trains (whether what it learned early is kept; the tests' time is not counted as training time).
 The paper's DFP reaches 97.7 (D1) and 84.1 (D2) after 50M+ steps. Needs the ``[vizdoom]`` extra::
 
-    python benchmarks/vizdoom_health.py --env d1 --algo random dfp dqn ppo --steps 200000 \
-        --out docs/results/vizdoom_health_200k.jsonl
+    python benchmarks/vizdoom_health.py --env d1 --algo random dfp dqn ppo --eval-every 10000 \
+        --out docs/results/vizdoom_health_60k.jsonl
 """
 
 import argparse
@@ -115,6 +116,7 @@ class HealthCurve(BaseCallback):
 def run(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     env_id = ENV_IDS[args.env]
     entry = load_entry("dfp", env_id, args.hyperparams if algo == "dfp" else None)
+    steps = args.steps or int(entry["n_timesteps"])
     env = make_env(entry, env_id, seed)
     agent: BaseAlgorithm | RandomAgent
     if algo == "random":
@@ -129,14 +131,14 @@ def run(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     if algo != "random":
         if args.eval_every:
             curve = HealthCurve(make_env(entry, env_id, seed + 10_000), args.eval_every, args.eval_episodes)
-        agent.learn(args.steps, callback=curve)
+        agent.learn(steps, callback=curve)
     train_seconds = time.perf_counter() - start - (curve.seconds if curve else 0.0)
     healths, lengths = health_at_episode_end(agent, make_env(entry, env_id, seed + 10_000), args.eval_episodes)
     result = {
         "env": env_id,
         "algo": algo,
         "seed": seed,
-        "steps": 0 if algo == "random" else args.steps,
+        "steps": 0 if algo == "random" else steps,
         "train_seconds": round(train_seconds),
         "mean_health": round(float(np.mean(healths)), 2),
         "mean_episode_length": round(float(np.mean(lengths)), 1),
@@ -151,7 +153,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", choices=sorted(ENV_IDS), default="d1", help="D1 (health gathering) or D2 (supreme)")
     parser.add_argument("--algo", nargs="+", default=["random", "dfp", "dqn"], choices=["random", "dfp", "dqn", "ppo"])
-    parser.add_argument("--steps", type=int, default=20_000, help="env steps (each repeats the action frame_skip times)")
+    parser.add_argument(
+        "--steps", type=int, default=None, help="env steps, each repeats the action frame_skip times (default: the entry's)"
+    )
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument(
         "--eval-every", type=int, default=0, help="also test every N steps while training (0: at the end only)"

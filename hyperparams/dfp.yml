@@ -73,10 +73,15 @@ MiniGridDFP-Large-v0:
   env_kwargs:
     goal_space: pos-neg
 
-# The DFP paper's domain (extra [vizdoom]): health, scaled as in the paper
+# The DFP paper's domain (extra [vizdoom]): health, scaled as in the paper.
+# Exploration and the learning-rate decay over the first 10k steps, then 50k more: 95.6, 91.35,
+# 93.2 health at the end on seeds 0-2 (docs/dfp.md), where the same schedules stretched over 200k
+# (epsilon 1 -> 0.15 over 100k) gave 42.6, 67.2, 20.25
 VizdoomDFP-HealthGathering-v1:
-  n_timesteps: !!float 2e5
+  n_timesteps: !!float 6e4
   policy: 'CnnPolicy'
+  exploration_fraction: 0.16667
+  lr_decay_fraction: 0.16667
   env_kwargs:
     frame_skip: 4
   measurement_scales: [30.0]
