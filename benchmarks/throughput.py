@@ -89,9 +89,10 @@ def collection_only(make_contender: Callable[[int], BaseAlgorithm]) -> Callable[
     return make
 
 
-def sampling_microseconds(batch_size: int, n_samples: int = 2000) -> dict[str, float]:
-    """Time to sample a batch from a full buffer of 10000 MountainCar transitions."""
-    model = make_dfp(0)
+def sampling_microseconds(batch_sizes: tuple[int, ...], n_samples: int = 2000) -> dict[int, dict[str, float]]:
+    """Time to sample a batch of each size from a full buffer of 10000 MountainCar transitions."""
+    # Collected without gradient steps: the timing depends on the buffer's shape, not on what the policy learned
+    model = collection_only(make_dfp)(0)
     model.learn(10_000)
     ours = model.replay_buffer
     theirs = DictReplayBuffer(10_000, ours.observation_space, ours.action_space, device="cpu")
@@ -99,12 +100,14 @@ def sampling_microseconds(batch_size: int, n_samples: int = 2000) -> dict[str, f
         theirs.observations[key][:] = ours.observations[key]
         theirs.next_observations[key][:] = ours.observations[key]
     theirs.full = True
-    timings = {}
-    for name, buffer in (("MultiHorizonReplayBuffer", ours), ("DictReplayBuffer (SB3)", theirs)):
-        start = time.perf_counter()
-        for _ in range(n_samples):
-            buffer.sample(batch_size)
-        timings[name] = (time.perf_counter() - start) / n_samples * 1e6
+    timings: dict[int, dict[str, float]] = {}
+    for batch_size in batch_sizes:
+        timings[batch_size] = {}
+        for name, buffer in (("MultiHorizonReplayBuffer", ours), ("DictReplayBuffer (SB3)", theirs)):
+            start = time.perf_counter()
+            for _ in range(n_samples):
+                buffer.sample(batch_size)
+            timings[batch_size][name] = (time.perf_counter() - start) / n_samples * 1e6
     return timings
 
 
@@ -143,8 +146,7 @@ def main() -> None:
             versus_dfp = f"{median / medians['DQN collection only']:>7.2f} x DQN's collection"
         print(f"{name:<30} {median:>17.0f} {median / baseline:>7.2f} {versus_dfp}")
     print()
-    for batch_size in (128, 256):
-        timings = sampling_microseconds(batch_size)
+    for batch_size, timings in sampling_microseconds((128, 256)).items():
         for name, microseconds in timings.items():
             print(f"sample({batch_size}), {name:<26} {microseconds:>7.0f} us")
         print(f"sample({batch_size}), ratio {timings['MultiHorizonReplayBuffer'] / timings['DictReplayBuffer (SB3)']:>22.2f}")
