@@ -75,8 +75,8 @@ MiniGridDFP-Large-v0:
 
 # The DFP paper's domain (extra [vizdoom]): health, scaled as in the paper.
 # Exploration and the learning-rate decay over the first 10k steps, then 50k more: 95.6, 91.35,
-# 93.2 health at the end on seeds 0-2 (docs/dfp.md), where the same schedules stretched over 200k
-# (epsilon 1 -> 0.15 over 100k) gave 42.6, 67.2, 20.25
+# 93.2, 93.6, 91.6 health at the end on seeds 0-4 (docs/dfp.md), where the same schedules stretched
+# over 200k (epsilon 1 -> 0.15 over 100k) gave 42.6, 67.2, 20.25 on seeds 0-2
 VizdoomDFP-HealthGathering-v1:
   n_timesteps: !!float 6e4
   policy: 'CnnPolicy'
