@@ -7,6 +7,9 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_dfp import DFP
 
+# A game writes _vizdoom.ini and _vizdoom/ into the working folder: these tests, which share one, run on one worker
+pytestmark = pytest.mark.xdist_group("vizdoom")
+
 
 def test_health_gathering_speaks_dfp():
     env = gym.make("VizdoomDFP-HealthGathering-v1", frame_skip=4)
