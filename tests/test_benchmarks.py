@@ -149,15 +149,19 @@ def test_the_thesis_score_splits_into_disagreement_and_spread():
 
 @pytest.mark.slow
 def test_goal_following_benchmark_and_table(tmp_path):
-    arguments = ("--seeds", "0", "--steps", "600", "--eval-episodes", "1", "--out", "medium.jsonl")
-    run_script("minigrid_maps.py", "medium", *arguments, folder=tmp_path)
-    run_script("minigrid_maps.py", "medium", "--train-goal", "1", "0", *arguments, folder=tmp_path)
-    sampled, fixed = read_results(tmp_path / "medium.jsonl")
+    arguments = ("--seeds", "0", "--steps", "600", "--eval-episodes", "1")
+    run_script("minigrid_maps.py", "medium", *arguments, "--out", "medium.jsonl", folder=tmp_path)
+    run_script("minigrid_maps.py", "medium", "--train-goal", "1", "0", *arguments, "--out", "fixed.jsonl", folder=tmp_path)
+    (sampled,) = read_results(tmp_path / "medium.jsonl")
+    (fixed,) = read_results(tmp_path / "fixed.jsonl")
     assert len(sampled["test_goals"]) == 5 and "train_goal" not in sampled
     assert fixed["train_goal"] == [1.0, 0.0]
-    table = run_script("goal_following_table.py", "medium.jsonl", folder=tmp_path)
+    # The reference may come from another file
+    table = run_script("goal_following_table.py", "medium.jsonl", "fixed.jsonl", folder=tmp_path)
     assert "| sampled goals | 0 |" in table and "| fixed goal [1.0, 0.0] | 0 |" in table
     assert "of 1 seeds" in table and "target >= 90%" in table
+    fixed_green = fixed["test_goals"]["[1.0, 0.0]"][0]
+    assert f"against fixed-goal {fixed_green:.2f}" in table
 
 
 @pytest.mark.slow
