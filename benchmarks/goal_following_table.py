@@ -5,7 +5,7 @@ issue's targets checked per seed::
 
     python benchmarks/goal_following_table.py docs/results/goal_following.jsonl
 
-(the fixed-goal models of every file given are averaged into the reference).
+(the fixed-goal models of every file given are averaged into the reference; a line in two files counts once).
 
 Targets, per seed: for [1, 0] and [0, 1] the asked colour at least 4x the other; for [1, -1] green
 at least 80% of what [1, 0] collects, with blue <= 0.5 per episode; [1, 1] at least as many goals
@@ -68,11 +68,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("results", type=Path, nargs="+", help="JSON lines of minigrid_maps.py medium (one file or more)")
     args = parser.parse_args()
-    results = []
+    lines = {}
     for path in args.results:
         with open(path) as file:
-            results += [json.loads(line) for line in file if line.strip()]
-    print(table(results))
+            # (a result in two of the files counts once)
+            lines.update({line.strip(): None for line in file if line.strip()})
+    print(table([json.loads(line) for line in lines]))
 
 
 if __name__ == "__main__":
