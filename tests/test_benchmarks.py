@@ -156,8 +156,8 @@ def test_goal_following_benchmark_and_table(tmp_path):
     (fixed,) = read_results(tmp_path / "fixed.jsonl")
     assert len(sampled["test_goals"]) == 5 and "train_goal" not in sampled
     assert fixed["train_goal"] == [1.0, 0.0]
-    # The reference may come from another file
-    table = run_script("goal_following_table.py", "medium.jsonl", "fixed.jsonl", folder=tmp_path)
+    # The reference may come from another file; a result given twice counts once
+    table = run_script("goal_following_table.py", "medium.jsonl", "fixed.jsonl", "medium.jsonl", folder=tmp_path)
     assert "| sampled goals | 0 |" in table and "| fixed goal [1.0, 0.0] | 0 |" in table
     assert "of 1 seeds" in table and "target >= 90%" in table
     fixed_green = fixed["test_goals"]["[1.0, 0.0]"][0]
