@@ -45,10 +45,18 @@ MiniGridDFP-Small-v0:
   learning_starts: 1000
   measurement_scales: [5.0, 5.0]
 
+# DFP's goal-following entry (hyperparams/dfp.yml), and half of the episodes acting for their goal:
+# with the thesis' purely exploring training, the greedy policy follows no single goal (seeds 0
+# and 1: 0.2 and 13.3 green asked for green; docs/ensemble_dfp.md, the thesis' multi-task test)
 MiniGridDFP-Medium-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   measurement_scales: [5.0, 5.0]
+  learning_rate: !!float 1e-3
+  temporal_coefficients: 'uniform'
+  exploration_final_eps: 0.05
+  goal_directed_episodes: 0.5
+  policy_kwargs: "dict(goal_direction_input=True)"
   # Goal-agnostic training: any goal works at test time
   env_kwargs:
     goal_space: pos-neg
