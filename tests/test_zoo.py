@@ -13,6 +13,7 @@ from types import SimpleNamespace
 import numpy as np
 import optuna
 import pytest
+import yaml
 from optuna.storages import RetryFailedTrialCallback
 from optuna.trial import TrialState
 from postgres import find_binaries, throwaway_server
@@ -192,8 +193,6 @@ def test_every_sampled_combination_builds_and_learns(sampler):
 
 
 def shipped_entries() -> list[tuple[str, str]]:
-    import yaml
-
     entries = []
     for algo in ("dfp", "ensemble_dfp"):
         with open(hyperparams_path(algo)) as file:
