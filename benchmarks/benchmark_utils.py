@@ -18,16 +18,26 @@ from sb3_dfp.zoo import ALGORITHMS, hyperparams_path
 NOT_KWARGS = {"n_timesteps", "env_wrapper", "env_kwargs", "n_envs", "normalize", "frame_stack", "callback"}
 
 
+def entries_path(algo: str) -> Path:
+    """The algorithm's hyperparameter file: ours for DFP and EnsembleDFP, the RL Zoo's otherwise."""
+    return hyperparams_path(algo) if algo in ALGORITHMS else Path(rl_zoo3.__file__).parent / "hyperparams" / f"{algo}.yml"
+
+
+def read_entries(algo: str) -> dict[str, dict[str, Any]]:
+    """Every entry of the algorithm's hyperparameter file, by env id."""
+    with open(entries_path(algo)) as file:
+        return yaml.load(file, Loader=yaml.UnsafeLoader)  # the zoo's files use !!float tags
+
+
 def load_entry(algo: str, env_id: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """
     The algorithm's entry for ``env_id``: ours for DFP and EnsembleDFP, the RL Zoo's otherwise.
 
     :param overrides: entries replacing the file's (a tuning probe)
     """
-    path = hyperparams_path(algo) if algo in ALGORITHMS else Path(rl_zoo3.__file__).parent / "hyperparams" / f"{algo}.yml"
-    with open(path) as file:
-        entries = yaml.load(file, Loader=yaml.UnsafeLoader)  # the zoo's files use !!float tags
+    entries = read_entries(algo)
     if env_id not in entries:
+        path = entries_path(algo)
         raise ValueError(f"{path} has no entry for {env_id}: add one or pass every setting with --hyperparams.")
     return {**entries[env_id], **(overrides or {})}
 

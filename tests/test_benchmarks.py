@@ -15,6 +15,7 @@ from stable_baselines3 import DQN
 
 BENCHMARKS = Path(__file__).parent.parent / "benchmarks"
 sys.path.insert(0, str(BENCHMARKS))
+from benchmark_utils import load_entry, make_env, make_model, read_entries  # noqa: E402
 from ensemble_exploration import score_parts  # noqa: E402
 from minigrid_maps import first_optimum_and_kept  # noqa: E402
 from mountain_car_action_values import Counterfactual  # noqa: E402
@@ -289,3 +290,15 @@ def test_prediction_errors_against_what_the_episode_did():
     np.testing.assert_allclose(statistics["gaps"], [0.75, -0.75, -0.75, 0.75])
     # Step 3 is back where step 2 was, with no goal in between; step 2 follows the goal, so it counts anew
     assert statistics["no_progress"].tolist() == [False, False, False, True]
+
+
+@pytest.mark.parametrize(
+    ("algo", "env_id"), [(algo, env_id) for algo in ("dfp", "ensemble_dfp") for env_id in read_entries(algo)]
+)
+def test_every_shipped_entry_builds_and_trains(algo, env_id, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # (ViZDoom writes its settings into the working folder)
+    # The entry as the zoo reads it, with an early start and a small batch, so that it trains at once
+    entry = {**load_entry(algo, env_id), "learning_starts": 32, "batch_size": 16}
+    model = make_model(algo, entry, make_env(entry, env_id, seed=0), seed=0)
+    model.learn(64)
+    assert model._n_updates > 0

@@ -13,7 +13,6 @@ from types import SimpleNamespace
 import numpy as np
 import optuna
 import pytest
-import yaml
 from optuna.storages import RetryFailedTrialCallback
 from optuna.trial import TrialState
 from postgres import find_binaries, throwaway_server
@@ -190,24 +189,3 @@ def test_every_sampled_combination_builds_and_learns(sampler):
         model = algorithm("MlpPolicy", MeasurementWrapper(gym.make("CartPole-v1")), learning_starts=50, **kwargs)
         model.learn(100)
         study.tell(trial, float(np.random.rand()))
-
-
-def shipped_entries() -> list[tuple[str, str]]:
-    entries = []
-    for algo in ("dfp", "ensemble_dfp"):
-        with open(hyperparams_path(algo)) as file:
-            entries += [(algo, env_id) for env_id in yaml.load(file, Loader=yaml.UnsafeLoader)]
-    return entries
-
-
-@pytest.mark.parametrize(("algo", "env_id"), shipped_entries())
-def test_every_shipped_entry_builds_and_trains(algo, env_id, tmp_path, monkeypatch):
-    monkeypatch.syspath_prepend(Path(__file__).parent.parent / "benchmarks")
-    from benchmark_utils import load_entry, make_env, make_model
-
-    monkeypatch.chdir(tmp_path)  # (ViZDoom writes its settings into the working folder)
-    # The entry as the zoo reads it, with an early start and a small batch, so that it trains at once
-    entry = {**load_entry(algo, env_id), "learning_starts": 32, "batch_size": 16}
-    model = make_model(algo, entry, make_env(entry, env_id, seed=0), seed=0)
-    model.learn(64)
-    assert model._n_updates > 0
