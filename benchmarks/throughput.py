@@ -5,7 +5,8 @@ gradient_steps 8, learning_starts 1000, one torch thread; plus the collection-on
 same loop (no gradient step: the ceiling), and the time to sample a batch from the
 MultiHorizonReplayBuffer against SB3's DictReplayBuffer. DFP also runs as shipped (its tuned
 MountainCar entry: wider layers, batch 256, 4 gradient steps per 16 env steps), against the
-zoo's DQN whose shipped entry is the matched settings.
+zoo's DQN whose shipped entry is the matched settings, and with bootstrapped targets (an extra
+forward pass over the later observations of every sampled transition).
 
 The algorithms run alternately, ``--repeats`` rounds each, in this one process, so that they share
 the machine's load; the ratio of the medians is the figure to report.
@@ -16,6 +17,7 @@ the machine's load; the ratio of the medians is the figure to report.
 import argparse
 import time
 from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -52,7 +54,7 @@ def make_dqn(seed: int, algorithm: type[DQN] | type[QRDQN] = DQN) -> BaseAlgorit
     )
 
 
-def make_dfp(seed: int, policy_kwargs: dict | None = None, algorithm: type[DFP] = DFP) -> BaseAlgorithm:
+def make_dfp(seed: int, policy_kwargs: dict | None = None, algorithm: type[DFP] = DFP, **kwargs: Any) -> BaseAlgorithm:
     return algorithm(
         "MlpPolicy",
         MountainCarMeasurements(gym.make(ENV_ID)),
@@ -62,6 +64,7 @@ def make_dfp(seed: int, policy_kwargs: dict | None = None, algorithm: type[DFP] 
         policy_kwargs=policy_kwargs,
         seed=seed,
         **MATCHED,
+        **kwargs,
     )
 
 
@@ -123,6 +126,7 @@ def main() -> None:
         "DFP (thesis network)": make_dfp,
         "DFP (DQN-sized network)": lambda seed: make_dfp(seed, DFP_SMALL_NET),
         "DFP (shipped entry)": shipped_dfp,
+        "DFP, bootstrapped targets": lambda seed: make_dfp(seed, bootstrapped_target_weight=1.0),
         "EnsembleDFP (thesis network)": lambda seed: make_dfp(seed, algorithm=EnsembleDFP),
         "EnsembleDFP (DQN-sized)": lambda seed: make_dfp(seed, DFP_SMALL_NET, algorithm=EnsembleDFP),
         "QR-DQN (zoo's DQN settings)": lambda seed: make_dqn(seed, QRDQN),
@@ -141,7 +145,7 @@ def main() -> None:
     print(f"\n{'algorithm':<30} {'steps/s (median)':>17} {'x DQN':>7} {'x DFP':>7}")
     for name, median in medians.items():
         dfp_name = "DFP (DQN-sized network)" if "DQN-sized" in name else "DFP (thesis network)"
-        versus_dfp = f"{median / medians[dfp_name]:>7.2f}" if name.startswith("EnsembleDFP") else ""
+        versus_dfp = f"{median / medians[dfp_name]:>7.2f}" if name.startswith(("EnsembleDFP", "DFP, bootstrapped")) else ""
         if name.startswith("DFP collection only"):
             versus_dfp = f"{median / medians['DQN collection only']:>7.2f} x DQN's collection"
         print(f"{name:<30} {median:>17.0f} {median / baseline:>7.2f} {versus_dfp}")

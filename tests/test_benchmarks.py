@@ -203,6 +203,7 @@ def test_throughput_benchmark_reports_every_contender(tmp_path):
         "DQN (zoo",
         "DFP (thesis network)",
         "DFP (shipped entry)",
+        "DFP, bootstrapped targets",
         "EnsembleDFP (DQN-sized)",
         "DFP collection",
         "DQN collection",

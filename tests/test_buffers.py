@@ -117,6 +117,21 @@ class Feeder:
             targets, mask = self.reference.targets(transition_id, self.buffer.future_steps, mask_after_termination)
             np.testing.assert_array_equal(samples.target_mask[row].numpy(), mask)
             np.testing.assert_allclose(samples.targets[row].numpy(), targets, rtol=1e-5, atol=1e-5)
+            self.check_later_observations(samples, row, transition_id)
+
+    def check_later_observations(self, samples, row: int, transition_id: int) -> None:
+        """The observations ``later_steps`` after a sampled one: known where they are a stored step of its episode."""
+        episode, step = self.reference.transitions[transition_id]
+        n_added = len(episode.measurements) - 1  # transitions of the episode added so far
+        for n, k in enumerate(self.buffer.later_steps):
+            known = step + k < n_added
+            assert bool(samples.later_mask[row, n]) == known, (transition_id, k)
+            if known:
+                # Ids grow by n_envs per step
+                assert int(samples.later_observations["observation"][row, n, 0]) == transition_id + k * self.n_envs
+                np.testing.assert_allclose(
+                    samples.later_observations["measurements"][row, n].numpy(), episode.measurements[step + k], rtol=1e-6
+                )
 
 
 @settings(max_examples=60, deadline=None)
@@ -129,10 +144,20 @@ class Feeder:
     future_steps=st.sampled_from([(1,), (1, 2, 4, 8, 16, 32), (2, 3, 7)]),
     min_horizon=st.integers(1, 3),
     mask_after_termination=st.booleans(),
+    with_later_steps=st.booleans(),
     seed=st.integers(0, 2**16),
 )
 def test_targets_match_reference(
-    n_envs, capacity, n_steps, p_terminate, p_truncate, future_steps, min_horizon, mask_after_termination, seed
+    n_envs,
+    capacity,
+    n_steps,
+    p_terminate,
+    p_truncate,
+    future_steps,
+    min_horizon,
+    mask_after_termination,
+    with_later_steps,
+    seed,
 ):
     rng = np.random.default_rng(seed)
     np.random.seed(seed)
@@ -145,6 +170,7 @@ def test_targets_match_reference(
         future_steps=future_steps,
         min_horizon=min_horizon,
         mask_after_termination=mask_after_termination,
+        later_steps=[k for k in (1, 2, 3, 4, 8, 16) if with_later_steps and k < future_steps[-1]],
     )
     feeder = Feeder(buffer, rng, p_terminate, p_truncate)
     feeder.add_steps(n_steps)
@@ -153,6 +179,15 @@ def test_targets_match_reference(
             buffer.sample(8)
         return
     feeder.check_samples(mask_after_termination, min_horizon)
+
+
+def test_later_steps_are_checked():
+    with pytest.raises(ValueError, match="smaller than the largest future step"):
+        MultiHorizonReplayBuffer(8, make_space(), spaces.Discrete(2), future_steps=(1, 2, 4), later_steps=(4,))
+    # Without later steps the samples carry none
+    buffer = MultiHorizonReplayBuffer(8, make_space(), spaces.Discrete(2), device="cpu")
+    Feeder(buffer, np.random.default_rng(0)).add_steps(4)
+    assert buffer.sample(4).later_observations is None
 
 
 def test_timeouts_as_terminations_when_not_handled():

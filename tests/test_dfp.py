@@ -10,6 +10,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from sb3_dfp import DFP, MeasurementWrapper
 from sb3_dfp.common.utils import StepSchedule
+from sb3_dfp.dfp.dfp import bootstrap_splits
 from sb3_dfp.dfp.policies import goal_objective
 from sb3_dfp.envs import MountainCarMeasurements
 from sb3_dfp.envs.corridor import TwoGoalCorridor, corridor_measurements
@@ -361,6 +362,8 @@ class NaNMeasurement(gym.Wrapper):
             "goal_space",
         ),
         (lambda: small_model(env=NaNMeasurement(corridor_env())).learn(10), "non-finite measurement"),
+        (lambda: small_model(bootstrapped_target_weight=0.5, future_steps=(1, 3)), "sum of two offsets"),
+        (lambda: small_model(bootstrapped_target_weight=1.5), "bootstrapped_target_weight must be in"),
     ],
 )
 def test_bad_input_is_a_clear_value_error(make_model, message):
@@ -420,6 +423,48 @@ def test_learns_two_goals_and_follows_a_goal_switched_at_test_time():
     # The step counter only decreases: linear outputs predict its negative change
     obs = test_env.reset()
     np.testing.assert_allclose(model.predict_future(obs)[0, :, :4, 2], -np.array([[1, 2, 4, 8]] * 3), atol=0.5)
+
+
+def test_bootstrap_splits_take_the_longest_first_part():
+    assert bootstrap_splits((1, 2, 4, 8, 16, 32)) == ((1, 0, 0), (2, 1, 1), (3, 2, 2), (4, 3, 3), (5, 4, 4))
+    # 4 = 3 + 1 (not 1 + 3); 10 is no sum of two offsets
+    assert bootstrap_splits((1, 3, 4, 10)) == ((2, 1, 0),)
+    assert bootstrap_splits((2, 3)) == ()
+
+
+def test_bootstrapped_targets_mix_in_the_greedy_prediction_where_the_later_state_is_known():
+    weight = 0.25
+    model = small_model(bootstrapped_target_weight=weight, measurement_scales=[2.0, 1.0, 4.0], seed=0)
+    model.learn(300)
+    assert model.replay_buffer.later_steps == (1, 2, 4, 8, 16)
+    samples = model.replay_buffer.sample(32)
+    targets = model._targets(samples).numpy()
+    monte_carlo = samples.targets.numpy()
+    n_bootstrapped = 0
+    for row in range(32):
+        for offset in range(6):
+            if offset == 0 or not samples.later_mask[row, offset - 1]:
+                # The one-step offset has no split, and past the episode's end the Monte Carlo target is kept
+                np.testing.assert_array_equal(targets[row, offset], monte_carlo[row, offset])
+                continue
+            # As a batch of one (the buffer stores the corridor's Discrete index as one number)
+            later = {key: value[row, offset - 1].numpy()[None] for key, value in samples.later_observations.items()}
+            later["observation"] = later["observation"][:, 0]
+            greedy = model.predict(later, deterministic=True)[0][0]
+            # offset k = 2^offset splits into k / 2 steps observed, then the greedy action's k / 2 predicted
+            bootstrapped = monte_carlo[row, offset - 1] + model.predict_future(later)[0, greedy, offset - 1]
+            expected = (1 - weight) * monte_carlo[row, offset] + weight * bootstrapped
+            np.testing.assert_allclose(targets[row, offset], expected, rtol=1e-4, atol=1e-5)
+            n_bootstrapped += 1
+    assert n_bootstrapped > 32
+
+
+def test_no_bootstrap_by_default():
+    model = small_model()
+    model.learn(100)
+    samples = model.replay_buffer.sample(8)
+    assert samples.later_observations is None
+    assert model._targets(samples) is samples.targets
 
 
 @pytest.mark.parametrize("n_members", [1, 3])

@@ -134,14 +134,16 @@ def test_members_differ_at_initialisation_and_share_the_input_modules():
     assert sum(1 for name, _ in model.policy.named_children() if name.endswith("_net")) == 3
 
 
-@pytest.mark.parametrize("bootstrap", [False, True])
-def test_members_converge_on_a_deterministic_target(bootstrap):
+# (bootstrapped targets: the members' mean prediction later on, the member mask on top)
+@pytest.mark.parametrize("bootstrap, bootstrapped_target_weight", [(False, 0.0), (True, 0.0), (True, 0.5)])
+def test_members_converge_on_a_deterministic_target(bootstrap, bootstrapped_target_weight):
     # Only the step counter is predictable and deterministic here: -k at offset k for every action
     model = small_ensemble(
         env=corridor_env(goal=(0.0, 0.0, 1.0)),
         learning_rate=1e-3,
         train_freq=1,
         bootstrap=bootstrap,
+        bootstrapped_target_weight=bootstrapped_target_weight,
         measurement_scales=(1.0, 1.0, 10.0),
         future_steps=(1, 2, 4),
         temporal_coefficients=(0.0, 0.0, 1.0),

@@ -21,6 +21,10 @@ class MultiHorizonReplayBufferSamples(NamedTuple):
     actions: th.Tensor
     targets: th.Tensor
     target_mask: th.Tensor
+    # The observations ``later_steps`` after the sampled ones, (batch, len(later_steps), ...), and
+    # whether each is a stored state of the same episode (None without ``later_steps``)
+    later_observations: TensorDict | None = None
+    later_mask: th.Tensor | None = None
 
 
 class MultiHorizonReplayBuffer(DictReplayBuffer):
@@ -47,6 +51,8 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         for a transition to be sampled (the thesis uses 1, the DFP paper 4)
     :param mask_after_termination: Mask the targets past a termination too, instead of repeating
         the last measurement (the DFP paper's behaviour)
+    :param later_steps: Offsets ``k`` smaller than the largest future step at which the observation
+        ``t + k`` is sampled too (for bootstrapped targets); none by default
     """
 
     def __init__(
@@ -61,9 +67,16 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         future_steps: Sequence[int] = DEFAULT_FUTURE_STEPS,
         min_horizon: int = 1,
         mask_after_termination: bool = False,
+        later_steps: Sequence[int] = (),
     ):
         check_measurement_space(observation_space)
         self.future_steps = check_future_steps(future_steps)
+        self.later_steps = check_future_steps(later_steps) if len(later_steps) else ()
+        if self.later_steps and self.later_steps[-1] >= self.future_steps[-1]:
+            raise ValueError(
+                f"later_steps {self.later_steps} must be smaller than the largest future step {self.future_steps[-1]}: "
+                "the episode bookkeeping looks no further."
+            )
         super().__init__(
             buffer_size,
             observation_space,
@@ -198,12 +211,26 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         targets = (future - self.observations[MEASUREMENTS_KEY][rows, env_indices][:, None, :]).astype(np.float32, copy=False)
         targets[~target_mask] = 0.0
 
-        obs = self._normalize_obs({key: obs[rows, env_indices] for key, obs in self.observations.items()}, env)
-        assert isinstance(obs, dict)
         # Every array here is a new one (fancy indexing copies): the tensors may share their memory
-        return MultiHorizonReplayBufferSamples(
-            observations={key: self.to_torch(value, copy=False) for key, value in obs.items()},
+        samples = MultiHorizonReplayBufferSamples(
+            observations=self._observations_at(rows, env_indices, env),
             actions=self.to_torch(self.actions[rows, env_indices], copy=False),
             targets=self.to_torch(targets, copy=False),
             target_mask=self.to_torch(target_mask, copy=False),
         )
+        if not self.later_steps:
+            return samples
+        # Row t + k holds a state of the same episode when the episode has not ended before it
+        later = np.asarray(self.later_steps)[None, :]
+        later_mask = (later <= episode_end[:, None]) & (later < n_written[:, None])
+        later_rows = (rows[:, None] + np.where(later_mask, later, 0)) % self.buffer_size
+        return samples._replace(
+            later_observations=self._observations_at(later_rows, np.broadcast_to(env_indices[:, None], later_rows.shape), env),
+            later_mask=self.to_torch(later_mask, copy=False),
+        )
+
+    def _observations_at(self, rows: np.ndarray, env_indices: np.ndarray, env: VecNormalize | None) -> TensorDict:
+        """The stored observations of ``rows`` and ``env_indices`` (arrays of one shape), normalised, as tensors."""
+        obs = self._normalize_obs({key: obs[rows, env_indices] for key, obs in self.observations.items()}, env)
+        assert isinstance(obs, dict)
+        return {key: self.to_torch(value, copy=False) for key, value in obs.items()}

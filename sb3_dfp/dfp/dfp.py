@@ -19,6 +19,7 @@ from sb3_dfp.common.buffers import MultiHorizonReplayBuffer, MultiHorizonReplayB
 from sb3_dfp.common.contract import (
     DEFAULT_FUTURE_STEPS,
     DFP_KEYS,
+    GOAL_KEY,
     MEASUREMENTS_KEY,
     as_float,
     as_int,
@@ -28,9 +29,33 @@ from sb3_dfp.common.contract import (
 )
 from sb3_dfp.common.utils import StepSchedule, refuse_owned_kwargs
 from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward
-from sb3_dfp.dfp.policies import DEFAULT_TEMPORAL_COEFFICIENTS, CnnPolicy, DFPPolicy, MlpPolicy, MultiInputPolicy
+from sb3_dfp.dfp.policies import (
+    DEFAULT_TEMPORAL_COEFFICIENTS,
+    CnnPolicy,
+    DFPPolicy,
+    MlpPolicy,
+    MultiInputPolicy,
+    goal_objective,
+)
 
 SelfDFP = TypeVar("SelfDFP", bound="DFP")
+
+
+def bootstrap_splits(future_steps: Sequence[int]) -> tuple[tuple[int, int, int], ...]:
+    """
+    How bootstrapped targets split the offsets: for each offset ``k`` that is the sum ``i + j`` of two
+    offsets, the indices of ``k``, ``i`` and ``j`` with ``i`` the largest (the longest Monte Carlo part).
+
+    :param future_steps: the offsets, strictly increasing
+    :return: (offset index, first part's index, rest's index) per offset that splits
+    """
+    index = {step: n for n, step in enumerate(future_steps)}
+    splits = []
+    for n, step in enumerate(future_steps):
+        firsts = [first for first in future_steps[:n] if step - first in index]
+        if firsts:
+            splits.append((n, index[max(firsts)], index[step - max(firsts)]))
+    return tuple(splits)
 
 
 class DFP(OffPolicyAlgorithm):
@@ -81,6 +106,12 @@ class DFP(OffPolicyAlgorithm):
         value, then acts by the policy again (temporally-extended epsilon-greedy, Dabney et al., 2021,
         https://arxiv.org/abs/2006.01782). 1 is the paper's epsilon-greedy; ``predict()`` (stateless) always
         uses it
+    :param bootstrapped_target_weight: The weight ``w`` of bootstrapped targets. An offset ``k`` that is
+        the sum of two offsets, ``k = i + j`` (``i`` the largest such), gets the target
+        ``(1 - w) (m[t + k] - m[t]) + w (m[t + i] - m[t] + p_j)``, where ``p_j`` is the predicted change
+        over ``j`` steps of the greedy action at ``t + i`` (when ``t + i`` is within the episode): after
+        the first ``i`` steps the targets follow the policy being learned instead of the exploring one
+        that collected the data. 0 is the paper's Monte Carlo targets; the other offsets keep theirs
     :param replay_buffer_class: Replay buffer class to use (a ``MultiHorizonReplayBuffer``)
     :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation
         (for instance ``mask_after_termination=True`` for the DFP paper's targets)
@@ -107,7 +138,7 @@ class DFP(OffPolicyAlgorithm):
         "measurement_scales",
         "measurement_input_scales",
     )
-    owned_replay_buffer_kwargs: ClassVar[tuple[str, ...]] = ("future_steps", "min_horizon")
+    owned_replay_buffer_kwargs: ClassVar[tuple[str, ...]] = ("future_steps", "min_horizon", "later_steps")
     # Whether the policy is an ensemble: DFP and EnsembleDFP refuse each other's policies (and files)
     ensemble: ClassVar[bool] = False
     # Hyperparameters that fix the network's shape: load() checks them against the saved model
@@ -138,6 +169,7 @@ class DFP(OffPolicyAlgorithm):
         exploration_initial_eps: float = 1.0,
         exploration_final_eps: float = 0.15,
         exploration_duration: int = 1,
+        bootstrapped_target_weight: float = 0.0,
         replay_buffer_class: type[MultiHorizonReplayBuffer] | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
@@ -197,6 +229,7 @@ class DFP(OffPolicyAlgorithm):
         self.exploration_final_eps = exploration_final_eps
         self.exploration_fraction = exploration_fraction
         self.exploration_duration = exploration_duration
+        self.bootstrapped_target_weight = bootstrapped_target_weight
         # "epsilon" for the epsilon-greedy exploration
         self.exploration_rate = 0.0
         # Per env: the random action being held and for how many more steps (exploration_duration > 1)
@@ -256,8 +289,20 @@ class DFP(OffPolicyAlgorithm):
             # (0 is allowed: the RL Zoo's enjoy loads a model with learning_rate=0)
             self.learning_rate = as_float("learning_rate", self.learning_rate, low=0.0)
         self.lr_decay_factor = as_float("lr_decay_factor", self.lr_decay_factor, low=0.0, high=1.0, low_open=True)
-        for name in ("lr_decay_fraction", "exploration_fraction", "exploration_initial_eps", "exploration_final_eps"):
+        for name in (
+            "lr_decay_fraction",
+            "exploration_fraction",
+            "exploration_initial_eps",
+            "exploration_final_eps",
+            "bootstrapped_target_weight",
+        ):
             setattr(self, name, as_float(name, getattr(self, name), low=0.0, high=1.0))
+        self._bootstrap_splits = bootstrap_splits(self.future_steps) if self.bootstrapped_target_weight > 0 else ()
+        if self.bootstrapped_target_weight > 0 and not self._bootstrap_splits:
+            raise ValueError(
+                f"bootstrapped_target_weight={self.bootstrapped_target_weight} needs an offset that is the sum of two "
+                f"offsets, and future_steps={self.future_steps} has none: add one (e.g. [1, 2, 4, 8, 16, 32]) or use 0."
+            )
 
     def _owned_policy_kwargs(self) -> dict[str, Any]:
         return dict(
@@ -268,7 +313,8 @@ class DFP(OffPolicyAlgorithm):
         )
 
     def _owned_replay_buffer_kwargs(self) -> dict[str, Any]:
-        return dict(future_steps=self.future_steps, min_horizon=self.min_horizon)
+        later_steps = sorted({self.future_steps[first] for _, first, _ in self._bootstrap_splits})
+        return dict(future_steps=self.future_steps, min_horizon=self.min_horizon, later_steps=later_steps)
 
     def _setup_model(self) -> None:
         self._check_hyperparameters()
@@ -287,6 +333,13 @@ class DFP(OffPolicyAlgorithm):
         self.measurement_input_scales = tuple(self.policy.measurement_input_scales)
         self.exploration_schedule = LinearSchedule(
             self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
+        )
+        # For _targets(): the splits' columns, and where each first part is among the buffer's later steps
+        # (their distinct values, in increasing order)
+        offset, first, rest = np.array(self._bootstrap_splits, dtype=np.int64).reshape(-1, 3).T
+        later_index = np.searchsorted(np.unique(first), first)
+        self._bootstrap_index = tuple(
+            th.as_tensor(column, device=self.device) for column in (offset, first, rest, later_index)
         )
 
     @classmethod
@@ -421,7 +474,30 @@ class DFP(OffPolicyAlgorithm):
         """
         predictions = self.policy(replay_data.observations)
         taken = predictions[th.arange(len(predictions)), replay_data.actions.long().flatten()]
-        return self._masked_mse(taken, replay_data.targets, replay_data.target_mask), {}
+        return self._masked_mse(taken, self._targets(replay_data), replay_data.target_mask), {}
+
+    def _targets(self, replay_data: MultiHorizonReplayBufferSamples) -> th.Tensor:
+        """
+        The raw targets of a batch: the buffer's Monte Carlo ones, with the bootstrapped ones mixed
+        in at the offsets of ``_bootstrap_splits`` (``bootstrapped_target_weight > 0``).
+        """
+        if not self._bootstrap_splits:
+            return replay_data.targets
+        assert replay_data.later_observations is not None and replay_data.later_mask is not None
+        offset, first, rest, later_index = self._bootstrap_index
+        batch_size, n_later = replay_data.later_mask.shape
+        later = {key: value.flatten(0, 1) for key, value in replay_data.later_observations.items()}
+        with th.no_grad():
+            predictions = self.policy(later)
+            greedy = goal_objective(predictions, later[GOAL_KEY].float(), self.policy.temporal).argmax(dim=1)
+            greedy_predictions = predictions[th.arange(len(predictions)), greedy] * self.policy.scales
+        greedy_predictions = greedy_predictions.view(batch_size, n_later, *greedy_predictions.shape[1:])
+        targets = replay_data.targets.clone()
+        bootstrapped = targets[:, first] + greedy_predictions[:, later_index, rest]
+        weight = self.bootstrapped_target_weight
+        mixed = (1 - weight) * targets[:, offset] + weight * bootstrapped
+        targets[:, offset] = th.where(replay_data.later_mask[:, later_index, None], mixed, targets[:, offset])
+        return targets
 
     def _masked_mse(self, taken: th.Tensor, targets: th.Tensor, mask: th.Tensor) -> th.Tensor:
         """
@@ -582,8 +658,9 @@ class DFP(OffPolicyAlgorithm):
         )
 
     def _excluded_save_params(self) -> list[str]:
-        # The held random actions belong to the episodes being collected, which a saved model does not keep
-        return [*super()._excluded_save_params(), "_held_actions", "_held_steps"]
+        # The held random actions belong to the episodes being collected, which a saved model does not keep;
+        # the bootstrap's splits are recomputed from future_steps at load
+        return [*super()._excluded_save_params(), "_held_actions", "_held_steps", "_bootstrap_splits", "_bootstrap_index"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], []

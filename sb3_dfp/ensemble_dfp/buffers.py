@@ -18,6 +18,9 @@ class BootstrapReplayBufferSamples(NamedTuple):
     target_mask: th.Tensor
     # (batch, n_members): which members learn from each sampled transition
     member_mask: th.Tensor
+    # As MultiHorizonReplayBufferSamples'
+    later_observations: TensorDict | None = None
+    later_mask: th.Tensor | None = None
 
 
 class BootstrapReplayBuffer(MultiHorizonReplayBuffer):
@@ -55,4 +58,4 @@ class BootstrapReplayBuffer(MultiHorizonReplayBuffer):
     ) -> BootstrapReplayBufferSamples:
         samples = super()._get_samples(rows, env_indices, episode_end, n_written, env)
         member_mask = th.as_tensor(self.member_masks[rows, env_indices], device=self.device)
-        return BootstrapReplayBufferSamples(*samples, member_mask=member_mask)
+        return BootstrapReplayBufferSamples(member_mask=member_mask, **samples._asdict())

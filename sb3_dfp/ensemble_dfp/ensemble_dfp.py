@@ -154,7 +154,7 @@ class EnsembleDFP(DFP):
         mask = replay_data.target_mask.unsqueeze(1)
         if self.bootstrap and isinstance(replay_data, BootstrapReplayBufferSamples):
             mask = mask & replay_data.member_mask.unsqueeze(2)
-        loss = self._masked_mse(taken, replay_data.targets.unsqueeze(1), mask)
+        loss = self._masked_mse(taken, self._targets(replay_data).unsqueeze(1), mask)
         if not with_statistics:
             return loss, {}
         # The members' disagreement on the same states, in scaled units: it fades as they learn
