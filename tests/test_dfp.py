@@ -180,6 +180,21 @@ def test_save_load_round_trip(tmp_path):
     assert loaded.num_timesteps >= 500
 
 
+def test_a_loaded_replay_buffer_samples_what_the_model_needs(tmp_path):
+    without = small_model()
+    without.learn(200)
+    # A buffer pickled before later_steps existed
+    del without.replay_buffer.later_steps
+    without.save_replay_buffer(tmp_path / "buffer")
+    bootstrapped = small_model(bootstrapped_target_weight=0.5)
+    bootstrapped.load_replay_buffer(tmp_path / "buffer")
+    assert bootstrapped.replay_buffer.later_steps == (1, 2, 4, 8, 16)
+    bootstrapped.learn(100, reset_num_timesteps=False)
+    plain = small_model()
+    plain.load_replay_buffer(tmp_path / "buffer")
+    assert plain.replay_buffer.sample(4).later_observations is None
+
+
 def test_collection_acts_as_predict_does():
     # learn()'s acting path skips predict()'s checks and copies: the same actions for the same observations
     model = small_model(env=make_vec_env(corridor_env, n_envs=4))

@@ -420,6 +420,9 @@ class DFP(OffPolicyAlgorithm):
                 f"The replay buffer was collected with {self.replay_buffer.n_envs} envs, the model has {self.n_envs}: "
                 "load it into a model with as many envs (its rows hold one transition per env)."
             )
+        # Which later observations to sample is the model's choice (bootstrapped targets), not the data's;
+        # buffers saved before later_steps existed have none
+        self.replay_buffer.later_steps = tuple(self._owned_replay_buffer_kwargs()["later_steps"])
         if truncate_last_traj:
             self.replay_buffer.truncate_last_trajectory()
 
