@@ -51,8 +51,9 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         for a transition to be sampled (the thesis uses 1, the DFP paper 4)
     :param mask_after_termination: Mask the targets past a termination too, instead of repeating
         the last measurement (the DFP paper's behaviour)
-    :param later_steps: Offsets ``k`` smaller than the largest future step at which the observation
-        ``t + k`` is sampled too (for bootstrapped targets); none by default
+    :param later_steps: Offsets ``k``, each smaller than the largest future step: the observation at
+        ``t + k`` is sampled too, with whether it is a step of the same episode (for bootstrapped
+        targets); none by default
     """
 
     def __init__(
@@ -223,6 +224,7 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         # Row t + k holds a state of the same episode when the episode has not ended before it
         later = np.asarray(self.later_steps)[None, :]
         later_mask = (later <= episode_end[:, None]) & (later < n_written[:, None])
+        # (the unknown ones read row t instead, a stored row: they are masked)
         later_rows = (rows[:, None] + np.where(later_mask, later, 0)) % self.buffer_size
         return samples._replace(
             later_observations=self._observations_at(later_rows, np.broadcast_to(env_indices[:, None], later_rows.shape), env),
