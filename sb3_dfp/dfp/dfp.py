@@ -54,7 +54,8 @@ def bootstrap_splits(future_steps: Sequence[int]) -> tuple[tuple[int, int, int],
     for n, step in enumerate(future_steps):
         firsts = [first for first in future_steps[:n] if step - first in index]
         if firsts:
-            splits.append((n, index[max(firsts)], index[step - max(firsts)]))
+            first = max(firsts)
+            splits.append((n, index[first], index[step - first]))
     return tuple(splits)
 
 
