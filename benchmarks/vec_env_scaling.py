@@ -1,4 +1,4 @@
-"""
+r"""
 How DFP's training scales with the number of envs: env steps per second on an env (the medium map
 by default; ``--env`` any env with an entry in ``hyperparams/dfp.yml``, e.g. ViZDoom's), with its
 shipped entry, with 1, 2, 4 and 8 envs in SB3's ``SubprocVecEnv`` (one process per env) and, for

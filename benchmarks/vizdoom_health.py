@@ -1,4 +1,4 @@
-"""
+r"""
 ViZDoom health gathering, the DFP paper's D1 (``--env d1``) and D2 (``--env d2``, the "supreme"
 map with poison vials): mean health at episode end of the greedy policy, and the mean episode
 length (how long it survives), after ``--steps`` env steps (default: the DFP entry's
