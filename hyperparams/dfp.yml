@@ -87,8 +87,8 @@ VizdoomDFP-HealthGathering-v1:
   measurement_scales: [30.0]
 
 # The paper's D2: the same task on a maze with poison vials among the medkits. D1's short
-# schedules (exploration and the learning-rate decay over the first 10k steps): seeds 0 and 2
-# survive 282 and 188 steps (health 12.2, 3.3) where the schedules over half gave 117 (seed 0)
+# schedules (exploration and the learning-rate decay over the first 10k steps): seeds 0, 1 and 2
+# survive 282, 159 and 188 steps (health 12.2, 0.0, 3.3) where the schedules over half gave 117 (seed 0)
 VizdoomDFP-HealthGatheringSupreme-v1:
   n_timesteps: !!float 2e5
   policy: 'CnnPolicy'
