@@ -435,7 +435,7 @@ def test_learns_two_goals_and_follows_a_goal_switched_at_test_time():
             obs, _, dones, infos = test_env.step(action)
             done = dones[0]
         goals_reached = infos[0]["terminal_observation"]["measurements"][:2]
-        # The asked colour, at least 80% of the optimum 15 (no self-loop once the counter is high), never the other
+        # The asked colour, at least 80% of the optimum 15 (some seeds still stall late: docs/dfp.md), never the other
         assert goals_reached[asked] >= 12, (goal, goals_reached)
         assert goals_reached[1 - asked] == 0, (goal, goals_reached)
     # The step counter only decreases: linear outputs predict its negative change
