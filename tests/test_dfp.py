@@ -9,6 +9,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from sb3_dfp import DFP, MeasurementWrapper
+from sb3_dfp.common.torch_layers import PredictionStreams
 from sb3_dfp.common.utils import StepSchedule
 from sb3_dfp.dfp.dfp import bootstrap_splits
 from sb3_dfp.dfp.policies import goal_objective
@@ -73,6 +74,22 @@ def test_action_stream_is_mean_subtracted():
     # Averaged over actions, the prediction is the expectation stream alone
     th.testing.assert_close(predictions.mean(dim=2), captured["expectation"].transpose(0, 1))
     assert not th.allclose(predictions[:, :, 0], predictions[:, :, 1])
+
+
+@pytest.mark.parametrize("n_members", [1, 3])
+@pytest.mark.parametrize("stream_arch", [[32], [32, 24]])
+def test_action_stream_alone_is_the_full_forwards_action_stream(n_members, stream_arch):
+    # Acting runs only the action streams' hidden layers: the same numbers as in the full forward pass
+    th.manual_seed(0)
+    streams = PredictionStreams(20, stream_arch, n_actions=3, n_outputs=12, n_members=n_members)
+    captured = {}
+    streams.action.register_forward_hook(lambda module, inputs, output: captured.update(action=output))
+    joint = th.randn(7, 20)
+    streams(joint)
+    full_pass = captured["action"].view(n_members, 7, 3, 12).transpose(0, 1)
+    alone = streams.action_stream(joint)
+    assert alone.shape == (7, n_members, 3, 12)
+    th.testing.assert_close(alone, full_pass)
 
 
 def test_goal_objective_and_action_choice():

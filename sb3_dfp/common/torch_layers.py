@@ -77,12 +77,15 @@ class EnsembleLinear(nn.Module):
         nn.init.uniform_(self.weight, -bound, bound)
         nn.init.uniform_(self.bias, -bound, bound)
 
-    def forward(self, x: th.Tensor) -> th.Tensor:
+    def forward(self, x: th.Tensor, members: slice | None = None) -> th.Tensor:
         """
-        :param x: input of shape (n_members, batch, in_features)
-        :return: output of shape (n_members, batch, out_features)
+        :param x: input of shape (n_members, batch, in_features), with ``members`` (n_selected, ...)
+        :param members: which of the layers to apply (all if None)
+        :return: output of shape (n_members, batch, out_features), with ``members`` (n_selected, ...)
         """
-        return th.baddbmm(self.bias, x, self.weight)
+        if members is None:
+            return th.baddbmm(self.bias, x, self.weight)
+        return th.baddbmm(self.bias[members], x, self.weight[members])
 
 
 class PredictionStreams(nn.Module):
@@ -122,8 +125,13 @@ class PredictionStreams(nn.Module):
         self.expectation = EnsembleLinear(n_members, sizes[-1], n_outputs)
         self.action = EnsembleLinear(n_members, sizes[-1], n_actions * n_outputs)
 
-    def _hidden_features(self, joint: th.Tensor) -> th.Tensor:
-        return self.hidden(joint.expand(2 * self.n_members, *joint.shape))
+    def _hidden_features(self, joint: th.Tensor, groups: slice | None = None) -> th.Tensor:
+        """The hidden layers' output for the given groups (all if None), shape (n_groups, batch, stream_arch[-1])."""
+        n_groups = len(range(2 * self.n_members)[groups or slice(None)])
+        features = joint.expand(n_groups, *joint.shape)
+        for layer in self.hidden:
+            features = layer(features, groups) if isinstance(layer, EnsembleLinear) else layer(features)
+        return features
 
     def forward(self, joint: th.Tensor) -> th.Tensor:
         """
@@ -148,5 +156,6 @@ class PredictionStreams(nn.Module):
         :param joint: the joint vector, shape (batch, joint_dim)
         :return: shape (batch, n_members, n_actions, n_outputs)
         """
-        features = self._hidden_features(joint)
-        return self._action_stream(features[self.n_members :]).transpose(0, 1)
+        # The expectation streams' hidden layers are not needed: half the streams' work when acting
+        features = self._hidden_features(joint, slice(self.n_members, None))
+        return self._action_stream(features).transpose(0, 1)
