@@ -5,6 +5,8 @@ episodes of the model, at every step and for every action, the objective the mod
 objective that action actually earns: the car is put in the same state, takes the action, then
 follows the model's greedy policy, and the measurements' changes at the offsets are weighed the
 same way (a finished episode repeats its last measurement, as the replay buffer's targets do).
+The models are those of the entry before its action repeat (one env step per action, as the
+counterfactual car steps): the probes of docs/dfp.md.
 
 Reported per model: the prediction error of the action chosen and of the others (mean, root mean
 square), the true gap between the best and the second-best action, how often the chosen action is
@@ -29,6 +31,8 @@ from sb3_dfp.envs.mountain_car import MountainCarMeasure
 
 ENV_ID = "MountainCar-v0"
 TIME_LIMIT = 200
+# The shipped entry's measurements without its action repeat
+ONE_STEP_PER_ACTION = {"env_wrapper": "sb3_dfp.envs.MountainCarEnergyMeasurements"}
 
 
 class Counterfactual:
@@ -67,7 +71,7 @@ class Counterfactual:
 
 def action_values(model_path: Path, n_episodes: int, seed: int) -> dict[str, Any]:
     model = DFP.load(model_path, device="cpu")
-    env = make_env(load_entry("dfp", ENV_ID), ENV_ID, seed)
+    env = make_env(load_entry("dfp", ENV_ID, ONE_STEP_PER_ACTION), ENV_ID, seed)
     measure, goal = env.get_attr("measure")[0], env.get_attr("goal")[0]
     counterfactual = Counterfactual(model, measure, goal)
     return_index = measure.names.index("return")
@@ -112,7 +116,7 @@ def action_values(model_path: Path, n_episodes: int, seed: int) -> dict[str, Any
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("models", type=Path, nargs="+", help="DFP models saved on MountainCar-v0's shipped entry")
+    parser.add_argument("models", type=Path, nargs="+", help="DFP models of MountainCar-v0's entry, one env step per action")
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--seed", type=int, default=10_000, help="seed of the episodes' starts")
     parser.add_argument("--out", type=Path, default=None, help="JSON lines file to append the results to")

@@ -42,7 +42,10 @@ def main() -> None:
         solved_at, cells = [], []
         for index, path in enumerate(runs):
             evaluations = np.load(path)
-            steps, rewards = evaluations["timesteps"], evaluations["results"].mean(axis=1)
+            # Env steps where the run counted them (runs before that took one env step per timestep)
+            env_steps = path.with_name("env_steps.npy")
+            steps = np.load(env_steps) if env_steps.exists() else evaluations["timesteps"]
+            rewards = evaluations["results"].mean(axis=1)
             label = f"{LABELS[algo]} ({len(runs)} seeds)" if index == 0 else None
             axes.plot(steps, rewards, color=color, alpha=0.7, label=label)
             solved = first_solved(evaluations)

@@ -11,6 +11,11 @@ EnsembleDFP from this project's ``hyperparams/*.yml``, DQN and QR-DQN from the R
 files (120k steps). Evaluations go to
 ``--log-folder/<algo>/seed_<n>/evaluations.npz`` (SB3's EvalCallback), for the learning curves.
 
+Steps are counted in env steps, by the training envs' Monitors: with an action repeat (DFP's
+MountainCar entry acts every 4 env steps) a model's timestep is several env steps. The budget,
+``--max-steps`` and ``--eval-every`` are the model's timesteps, as the zoo's ``n_timesteps``;
+the env steps at each evaluation go to ``env_steps.npy`` beside ``evaluations.npz``.
+
     python benchmarks/sample_efficiency.py --algo dfp ensemble_dfp --seeds 0 1 2 3 4
     python benchmarks/sample_efficiency.py --algo dqn qrdqn --seeds 0 1 2 3 4 --eval-every 10000
 """
@@ -43,11 +48,15 @@ def stayed_solved(evaluations: Any) -> float | None:
 
 
 class TimedEvalCallback(EvalCallback):
-    """SB3's EvalCallback that also records, at each evaluation, the training time so far (its own time excluded)."""
+    """
+    SB3's EvalCallback that also records, at each evaluation, the training time so far (its own
+    time excluded) and the env steps taken so far (the training envs' Monitors' count).
+    """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.training_seconds: list[float] = []
+        self.env_steps: list[int] = []
         self.evaluation_seconds = 0.0
 
     def _on_training_start(self) -> None:
@@ -59,6 +68,7 @@ class TimedEvalCallback(EvalCallback):
             return super()._on_step()
         evaluation_start = time.perf_counter()
         self.training_seconds.append(evaluation_start - self.start - self.evaluation_seconds)
+        self.env_steps.append(int(sum(self.training_env.get_attr("total_steps"))))
         continue_training = super()._on_step()
         self.evaluation_seconds += time.perf_counter() - evaluation_start
         return continue_training
@@ -69,29 +79,30 @@ def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> dict[str, 
     model = make_model(algo, entry, make_env(entry, ENV_ID, seed), seed)
     eval_env = make_env(entry, ENV_ID, seed + 10_000)
     log_path = args.log_folder / algo / f"seed_{seed}"
+    # The entry's budget sets the schedules (exploration, learning-rate decay), as in the zoo
+    budget = args.max_steps or int(entry["n_timesteps"])
     evaluation = TimedEvalCallback(
         eval_env,
         n_eval_episodes=args.eval_episodes,
-        eval_freq=args.eval_every,
+        eval_freq=args.eval_every or budget // 8,
         log_path=str(log_path),
         verbose=0,
     )
-    # The entry's budget sets the schedules (exploration, learning-rate decay), as in the zoo
-    budget = args.max_steps or int(entry["n_timesteps"])
     model.learn(budget, callback=evaluation)
     model.save(log_path / "model")  # the final policy, for pictures and diagnoses
+    np.save(log_path / "env_steps.npy", evaluation.env_steps)
     results = np.load(log_path / "evaluations.npz")
     solved = first_solved(results)
     return {
         "algo": algo,
         "seed": seed,
-        "solved_at": None if solved is None else int(results["timesteps"][solved]),
+        "solved_at": None if solved is None else evaluation.env_steps[solved],
         "training_seconds_to_solve": None if solved is None else round(evaluation.training_seconds[solved], 1),
         "training_seconds": round(evaluation.training_seconds[-1], 1),
         "evaluation_seconds": round(evaluation.evaluation_seconds, 1),
         "best_mean_reward": round(float(results["results"].mean(axis=1).max()), 1),
         "final_mean_reward": round(float(results["results"][-1].mean()), 1),
-        "final_at": int(results["timesteps"][-1]),
+        "final_at": evaluation.env_steps[-1],
         "stayed_solved": stayed_solved(results),
         "budget": int(budget),
         **({"hyperparams": args.hyperparams} if args.hyperparams else {}),
@@ -102,7 +113,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", nargs="+", default=["dfp"], help="dfp, ensemble_dfp, dqn, qrdqn")
     parser.add_argument("--max-steps", type=int, default=None, help="training budget (default: the entry's n_timesteps)")
-    parser.add_argument("--eval-every", type=int, default=5_000)
+    parser.add_argument("--eval-every", type=int, default=None, help="timesteps (default: an eighth of the budget)")
     parser.add_argument("--eval-episodes", type=int, default=100)
     parser.add_argument("--log-folder", type=Path, default=Path("benchmark_logs"))
     add_run_arguments(parser, default_seeds=[0, 1, 2, 3, 4])
@@ -119,7 +130,7 @@ def main() -> None:
             final_solved += result["final_mean_reward"] >= SOLVED
         print(
             f"{algo}: {np.isfinite(steps).sum()}/{len(steps)} seeds ever solve (median first solve {np.median(steps):.0f} "
-            f"steps, {np.median(seconds):.0f} s of training), {final_solved}/{len(steps)} solved at the end"
+            f"env steps, {np.median(seconds):.0f} s of training), {final_solved}/{len(steps)} solved at the end"
         )
 
 

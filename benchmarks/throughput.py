@@ -3,10 +3,11 @@ Training throughput (env steps per second) of DFP and EnsembleDFP against SB3's 
 sb3-contrib's QR-DQN on MountainCar-v0, at matched settings: batch 128, train_freq 16,
 gradient_steps 8, learning_starts 1000, one torch thread; plus the collection-only speed of the
 same loop (no gradient step: the ceiling), and the time to sample a batch from the
-MultiHorizonReplayBuffer against SB3's DictReplayBuffer. DFP also runs as shipped (its tuned
-MountainCar entry: wider layers, batch 256, 4 gradient steps per 16 env steps), against the
-zoo's DQN whose shipped entry is the matched settings, and with bootstrapped targets (an extra
-forward pass over the later observations of every sampled transition).
+MultiHorizonReplayBuffer against SB3's DictReplayBuffer. DFP also runs as shipped (its
+MountainCar entry: wider layers, batch 256, an action every 4 env steps and 16 gradient steps per
+16 actions, so 4 per 16 env steps), against the zoo's DQN whose shipped entry is the matched
+settings, and with bootstrapped targets (an extra forward pass over the later observations of
+every sampled transition).
 
 The algorithms run alternately, ``--repeats`` rounds each, in this one process, so that they share
 the machine's load; the ratio of the medians is the figure to report.
@@ -75,10 +76,13 @@ def shipped_dfp(seed: int) -> BaseAlgorithm:
 
 
 def steps_per_second(make_contender: Callable[[int], BaseAlgorithm], steps: int, seed: int) -> float:
+    """Env steps per second of ``steps`` timesteps, counted by the Monitors (an action repeat makes a timestep several)."""
     model = make_contender(seed)
     start = time.perf_counter()
     model.learn(steps)
-    return steps / (time.perf_counter() - start)
+    seconds = time.perf_counter() - start
+    assert model.env is not None
+    return sum(model.env.get_attr("total_steps")) / seconds
 
 
 def collection_only(make_contender: Callable[[int], BaseAlgorithm]) -> Callable[[int], BaseAlgorithm]:
@@ -116,7 +120,7 @@ def sampling_microseconds(batch_sizes: tuple[int, ...], n_samples: int = 2000) -
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=20_000, help="env steps per run")
+    parser.add_argument("--steps", type=int, default=20_000, help="timesteps per run (env steps, but for an action repeat)")
     parser.add_argument("--repeats", type=int, default=3, help="alternating rounds")
     args = parser.parse_args()
     th.set_num_threads(1)

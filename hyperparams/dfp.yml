@@ -4,12 +4,18 @@
 
 # The thesis' measurements [position, velocity, return] never see the flag from the valley within
 # 32 steps; the mechanical energy changes within the horizon while the car swings up.
-# Tuned with the Optuna route (trial 44 of 65 at 40k steps, docs/results/optuna_mountain_car.md)
+# Tuned with the Optuna route (trial 44 of 65 at 40k steps, docs/results/optuna_mountain_car.md),
+# then an action every 4 env steps (the DFP paper's frame skip): the 32-step offset sees 128 env
+# steps. At the same env steps as before (docs/dfp.md): the schedules, the random warm-up
+# (1000 env steps) and 4 gradient steps per 16 env steps; 80k env steps in all.
 MountainCar-v0:
-  n_timesteps: !!float 4e4
+  n_timesteps: !!float 2e4
   policy: 'MlpPolicy'
   # [position, velocity, energy, return], goal [0, 0, 1, 1]
-  env_wrapper: sb3_dfp.envs.MountainCarEnergyMeasurements
+  env_wrapper:
+    - gymnasium.wrappers.RepeatAction:
+        num_repeats: 4
+    - sb3_dfp.envs.MountainCarEnergyMeasurements
   measurement_scales: [0.5, 0.05, 0.0005, 10.0]
   # The measurements are the state here (no perception input): read at these scales, as tuned
   measurement_input_scales: [0.5, 0.05, 0.0005, 10.0]
@@ -17,9 +23,11 @@ MountainCar-v0:
   batch_size: 256
   buffer_size: 50000
   train_freq: 16
-  gradient_steps: 4
-  exploration_fraction: 0.301
+  gradient_steps: 16
+  learning_starts: 250
+  exploration_fraction: 0.1505
   exploration_final_eps: 0.086
+  lr_decay_fraction: 0.25
   temporal_coefficients: 'uniform'
   # (no perception_arch: the measurements are the only input)
   policy_kwargs: "dict(measurement_arch=[128, 128], goal_arch=[128, 128], stream_arch=[1024])"

@@ -96,10 +96,15 @@ def test_sample_efficiency_and_learning_curves(tmp_path):
         ("dfp", 1500, None),
         ("dqn", 1500, None),
     ]
-    # The whole budget is trained (no stop at a first solve), and the final policy is reported
-    assert all(result["final_at"] == 1500 and result["stayed_solved"] is None for result in results)
-    evaluations = np.load(tmp_path / "benchmark_logs" / "dfp" / "seed_0" / "evaluations.npz")
-    assert evaluations["timesteps"].tolist() == [500, 1000, 1500]
+    # The whole budget is trained (no stop at a first solve), and the final policy is reported,
+    # in env steps: DFP's entry acts every 4 (fewer in the last action of an episode that reaches the flag)
+    dfp_steps, dqn_steps = (result["final_at"] for result in results)
+    assert 5900 <= dfp_steps <= 6000 and dqn_steps == 1500
+    assert all(result["stayed_solved"] is None for result in results)
+    run_folder = tmp_path / "benchmark_logs" / "dfp" / "seed_0"
+    assert np.load(run_folder / "evaluations.npz")["timesteps"].tolist() == [500, 1000, 1500]
+    env_steps = np.load(run_folder / "env_steps.npy")
+    assert env_steps[-1] == dfp_steps and np.all(np.abs(env_steps - [2000, 4000, 6000]) <= 100)
 
     assert all(result["training_seconds"] > 0 and result["evaluation_seconds"] > 0 for result in results)
 
