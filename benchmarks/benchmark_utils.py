@@ -64,6 +64,11 @@ def make_env(
     )
 
 
+def monitored_env_steps(env: VecEnv) -> int:
+    """Env steps taken so far by all of ``env``'s envs, as their Monitors count them (several per timestep with a repeat)."""
+    return int(sum(env.get_attr("total_steps")))
+
+
 def make_model(algo: str, entry: dict[str, Any], env: VecEnv, seed: int) -> BaseAlgorithm:
     """The algorithm built from the constructor arguments of ``entry``."""
     kwargs = {key: value for key, value in entry.items() if key not in NOT_KWARGS}

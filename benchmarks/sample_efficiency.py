@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, report
+from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, monitored_env_steps, report
 from stable_baselines3.common.callbacks import EvalCallback
 
 ENV_ID = "MountainCar-v0"
@@ -68,7 +68,7 @@ class TimedEvalCallback(EvalCallback):
             return super()._on_step()
         evaluation_start = time.perf_counter()
         self.training_seconds.append(evaluation_start - self.start - self.evaluation_seconds)
-        self.env_steps.append(int(sum(self.training_env.get_attr("total_steps"))))
+        self.env_steps.append(monitored_env_steps(self.training_env))
         continue_training = super()._on_step()
         self.evaluation_seconds += time.perf_counter() - evaluation_start
         return continue_training

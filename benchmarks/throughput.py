@@ -23,7 +23,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
-from benchmark_utils import load_entry, make_env, make_model
+from benchmark_utils import load_entry, make_env, make_model, monitored_env_steps
 from sb3_contrib import QRDQN
 from stable_baselines3 import DQN
 from stable_baselines3.common.base_class import BaseAlgorithm
@@ -76,13 +76,13 @@ def shipped_dfp(seed: int) -> BaseAlgorithm:
 
 
 def steps_per_second(make_contender: Callable[[int], BaseAlgorithm], steps: int, seed: int) -> float:
-    """Env steps per second of ``steps`` timesteps, counted by the Monitors (an action repeat makes a timestep several)."""
+    """Env steps per second over ``steps`` timesteps (more env steps than timesteps with an action repeat)."""
     model = make_contender(seed)
     start = time.perf_counter()
     model.learn(steps)
     seconds = time.perf_counter() - start
     assert model.env is not None
-    return sum(model.env.get_attr("total_steps")) / seconds
+    return monitored_env_steps(model.env) / seconds
 
 
 def collection_only(make_contender: Callable[[int], BaseAlgorithm]) -> Callable[[int], BaseAlgorithm]:

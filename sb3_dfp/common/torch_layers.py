@@ -127,7 +127,7 @@ class PredictionStreams(nn.Module):
 
     def _hidden_features(self, joint: th.Tensor, groups: slice | None = None) -> th.Tensor:
         """The hidden layers' output for the given groups (all if None), shape (n_groups, batch, stream_arch[-1])."""
-        n_groups = len(range(2 * self.n_members)[groups or slice(None)])
+        n_groups = 2 * self.n_members if groups is None else len(range(2 * self.n_members)[groups])
         features = joint.expand(n_groups, *joint.shape)
         for layer in self.hidden:
             features = layer(features, groups) if isinstance(layer, EnsembleLinear) else layer(features)
