@@ -107,14 +107,18 @@ def sampling_microseconds(batch_sizes: tuple[int, ...], n_samples: int = 2000) -
         theirs.observations[key][:] = ours.observations[key]
         theirs.next_observations[key][:] = ours.observations[key]
     theirs.full = True
+    buffers = {"MultiHorizonReplayBuffer": ours, "DictReplayBuffer (SB3)": theirs}
     timings: dict[int, dict[str, float]] = {}
     for batch_size in batch_sizes:
-        timings[batch_size] = {}
-        for name, buffer in (("MultiHorizonReplayBuffer", ours), ("DictReplayBuffer (SB3)", theirs)):
-            start = time.perf_counter()
-            for _ in range(n_samples):
-                buffer.sample(batch_size)
-            timings[batch_size][name] = (time.perf_counter() - start) / n_samples * 1e6
+        seconds = dict.fromkeys(buffers, 0.0)
+        # In alternating chunks, so that both see the same load on a shared machine
+        for _ in range(n_samples // 100):
+            for name, buffer in buffers.items():
+                start = time.perf_counter()
+                for _ in range(100):
+                    buffer.sample(batch_size)
+                seconds[name] += time.perf_counter() - start
+        timings[batch_size] = {name: total / (n_samples // 100 * 100) * 1e6 for name, total in seconds.items()}
     return timings
 
 

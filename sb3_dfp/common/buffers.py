@@ -110,17 +110,24 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         done: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
-        for name, measurements in (("observation", obs[MEASUREMENTS_KEY]), ("next observation", next_obs[MEASUREMENTS_KEY])):
-            if not np.all(np.isfinite(measurements)):
-                raise ValueError(
-                    f"A non-finite measurement reached the replay buffer in the {name}: {measurements}. "
-                    "Make the measurement function return finite values (clip them or replace NaN)."
-                )
+        # (one check for both at every env step; which of them, only once it failed)
+        measurements, next_measurements = obs[MEASUREMENTS_KEY], next_obs[MEASUREMENTS_KEY]
+        if not (np.isfinite(measurements).all() and np.isfinite(next_measurements).all()):
+            name, bad = (
+                ("observation", measurements)
+                if not np.isfinite(measurements).all()
+                else ("next observation", next_measurements)
+            )
+            raise ValueError(
+                f"A non-finite measurement reached the replay buffer in the {name}: {bad}. "
+                "Make the measurement function return finite values (clip them or replace NaN)."
+            )
         row = self.pos
         super().add(obs, next_obs, action, reward, done, infos)
         self.rows_to_episode_end[row] = -1
         self._episode_lengths += 1
-        self._end_episodes(row, np.flatnonzero(done))
+        if done.any():
+            self._end_episodes(row, np.flatnonzero(done))
 
     def _end_episodes(self, last_row: int, env_indices: np.ndarray) -> None:
         """Record that the episodes of ``env_indices`` end at ``last_row``, for each of their stored rows."""
@@ -160,18 +167,25 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
             raise ValueError("Cannot sample from an empty replay buffer: collect transitions first (learning_starts > 0).")
         rows, env_indices = self._draw(batch_size)
         episode_end, n_written = self._find_episode_end(rows, env_indices)
+        # A sampled row always counts itself: only a longer min_horizon can reject it
+        if self.min_horizon > 1:
+            self._redraw_short_horizons(rows, env_indices, episode_end, n_written)
+        return self._get_samples(rows, env_indices, episode_end, n_written, env)
+
+    def _redraw_short_horizons(
+        self, rows: np.ndarray, env_indices: np.ndarray, episode_end: np.ndarray, n_written: np.ndarray
+    ) -> None:
+        """Draw again, in place, the sampled rows with fewer than ``min_horizon`` steps left in their episode."""
         for _ in range(_MAX_RESAMPLING_ROUNDS):
             too_short = np.minimum(episode_end + 1, n_written) < self.min_horizon
             if not too_short.any():
-                break
+                return
             rows[too_short], env_indices[too_short] = self._draw(int(too_short.sum()))
             episode_end[too_short], n_written[too_short] = self._find_episode_end(rows[too_short], env_indices[too_short])
-        else:
-            raise ValueError(
-                f"Could not sample transitions with at least min_horizon={self.min_horizon} remaining steps: "
-                "the stored episodes are too short. Lower min_horizon or collect longer episodes."
-            )
-        return self._get_samples(rows, env_indices, episode_end, n_written, env)
+        raise ValueError(
+            f"Could not sample transitions with at least min_horizon={self.min_horizon} remaining steps: "
+            "the stored episodes are too short. Lower min_horizon or collect longer episodes."
+        )
 
     def _draw(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         upper_bound = self.buffer_size if self.full else self.pos
@@ -198,25 +212,28 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
     ) -> MultiHorizonReplayBufferSamples:
         # m[t + k] is the next measurement of row t + k - 1, or, past the episode's end,
         # of its last row (the final observation), which is repeated after a termination
-        offsets = np.asarray(self.future_steps)[None, :] - 1
+        offsets = np.asarray(self.future_steps) - 1
         source = np.minimum(offsets, episode_end[:, None])
         past_end = offsets > episode_end[:, None]
         last_row = (rows + np.minimum(episode_end, self._window - 1)) % self.buffer_size
         unknown_future = np.logical_or(self.mask_after_termination, self.timeouts[last_row, env_indices] > 0)
         target_mask = (source < n_written[:, None]) & ~(past_end & unknown_future[:, None])
 
-        # (rows x envs flattened: one take() instead of a broadcast two-index gather, about twice as fast)
-        next_measurements = self.next_observations[MEASUREMENTS_KEY]
-        flat_index = ((rows[:, None] + source) % self.buffer_size) * self.n_envs + env_indices[:, None]
-        future = np.take(next_measurements.reshape(-1, next_measurements.shape[-1]), flat_index, axis=0)
-        targets = (future - self.observations[MEASUREMENTS_KEY][rows, env_indices][:, None, :]).astype(np.float32, copy=False)
+        # Rows x envs flattened, so that every gather is one take(): about twice as fast as
+        # indexing with a row and an env array. Read within what was written (the rest is masked),
+        # rows wrap around once at most: no modulo needed
+        source_rows = rows[:, None] + np.minimum(source, n_written[:, None] - 1)
+        source_rows[source_rows >= self.buffer_size] -= self.buffer_size
+        flat_index = rows * self.n_envs + env_indices
+        targets = self._take(self.next_observations[MEASUREMENTS_KEY], source_rows * self.n_envs + env_indices[:, None])
+        targets -= self._take(self.observations[MEASUREMENTS_KEY], flat_index)[:, None, :]
         targets[~target_mask] = 0.0
 
         # Every array here is a new one (fancy indexing copies): the tensors may share their memory
         samples = MultiHorizonReplayBufferSamples(
-            observations=self._observations_at(rows, env_indices, env),
-            actions=self.to_torch(self.actions[rows, env_indices], copy=False),
-            targets=self.to_torch(targets, copy=False),
+            observations=self._observations_at(flat_index, env),
+            actions=self.to_torch(self._take(self.actions, flat_index), copy=False),
+            targets=self.to_torch(targets.astype(np.float32, copy=False), copy=False),
             target_mask=self.to_torch(target_mask, copy=False),
         )
         if not self.later_steps:
@@ -227,12 +244,16 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         # (the unknown ones read row t instead, a stored row: they are masked)
         later_rows = (rows[:, None] + np.where(later_mask, later, 0)) % self.buffer_size
         return samples._replace(
-            later_observations=self._observations_at(later_rows, np.broadcast_to(env_indices[:, None], later_rows.shape), env),
+            later_observations=self._observations_at(later_rows * self.n_envs + env_indices[:, None], env),
             later_mask=self.to_torch(later_mask, copy=False),
         )
 
-    def _observations_at(self, rows: np.ndarray, env_indices: np.ndarray, env: VecNormalize | None) -> TensorDict:
-        """The stored observations of ``rows`` and ``env_indices`` (arrays of one shape), normalised, as tensors."""
-        obs = self._normalize_obs({key: obs[rows, env_indices] for key, obs in self.observations.items()}, env)
+    def _take(self, stored: np.ndarray, flat_index: np.ndarray) -> np.ndarray:
+        """The entries of ``stored`` (buffer_size, n_envs, ...) at ``flat_index`` (row * n_envs + env), a new array."""
+        return np.take(stored.reshape(-1, *stored.shape[2:]), flat_index, axis=0)
+
+    def _observations_at(self, flat_index: np.ndarray, env: VecNormalize | None) -> TensorDict:
+        """The stored observations at ``flat_index`` (row * n_envs + env, any shape), normalised, as tensors."""
+        obs = self._normalize_obs({key: self._take(obs, flat_index) for key, obs in self.observations.items()}, env)
         assert isinstance(obs, dict)
         return {key: self.to_torch(value, copy=False) for key, value in obs.items()}

@@ -57,5 +57,5 @@ class BootstrapReplayBuffer(MultiHorizonReplayBuffer):
         env: VecNormalize | None = None,
     ) -> BootstrapReplayBufferSamples:
         samples = super()._get_samples(rows, env_indices, episode_end, n_written, env)
-        member_mask = th.as_tensor(self.member_masks[rows, env_indices], device=self.device)
+        member_mask = self.to_torch(self._take(self.member_masks, rows * self.n_envs + env_indices), copy=False)
         return BootstrapReplayBufferSamples(member_mask=member_mask, **samples._asdict())
