@@ -106,24 +106,31 @@ def _with_default_config(original_init: Any) -> Any:
     return init
 
 
-def _read_numeric_strings(original_preprocess: Callable[[dict[str, Any]], dict[str, Any]]) -> Any:
+def _with_dfp_learning_rate(original_preprocess: Callable[..., tuple[Any, ...]]) -> Any:
     """
-    Make the zoo read a learning rate written ``1e-4`` in YAML (a string for YAML 1.1, which the
-    zoo would split as a schedule name and die on) as the number it is.
+    Make the zoo hand DFP and EnsembleDFP a numeric learning rate as the float it is: the zoo
+    wraps it in a constant schedule, which DFP would use as it is, silently dropping its decay
+    (``lr_decay_factor`` after ``lr_decay_fraction``). A learning rate written ``1e-4`` in YAML
+    (a string for YAML 1.1, which the zoo would split as a schedule name and die on) is read as the
+    number it is, for every algorithm.
     """
 
     @functools.wraps(original_preprocess)
-    def preprocess(hyperparams: dict[str, Any]) -> dict[str, Any]:
-        value = hyperparams.get("learning_rate")
-        if isinstance(value, str):
+    def preprocess(self: Any, hyperparams: dict[str, Any]) -> tuple[Any, ...]:
+        learning_rate = hyperparams.get("learning_rate")
+        if isinstance(learning_rate, str):
             try:
-                hyperparams["learning_rate"] = float(value)
+                learning_rate = hyperparams["learning_rate"] = float(learning_rate)
             except ValueError:
                 pass  # a schedule such as "lin_1e-4": the zoo's own
-        return original_preprocess(hyperparams)
+        if self.algo not in ALGORITHMS or not isinstance(learning_rate, (int, float)):
+            return original_preprocess(self, hyperparams)
+        others = {key: value for key, value in hyperparams.items() if key != "learning_rate"}
+        processed, *wrappers = original_preprocess(self, others)
+        return ({**processed, "learning_rate": float(learning_rate)}, *wrappers)
 
-    preprocess.sb3_dfp_numeric_strings = True  # type: ignore[attr-defined]
-    return staticmethod(preprocess)
+    preprocess.sb3_dfp_learning_rate = True  # type: ignore[attr-defined]
+    return preprocess
 
 
 def heartbeat_storage(url: str) -> optuna.storages.RDBStorage:
@@ -192,8 +199,8 @@ def register() -> None:
     manager = rl_zoo3.exp_manager.ExperimentManager
     if not getattr(manager.__init__, "sb3_dfp_default_config", False):
         manager.__init__ = _with_default_config(manager.__init__)  # type: ignore[method-assign]
-    if not getattr(manager._preprocess_schedules, "sb3_dfp_numeric_strings", False):
-        manager._preprocess_schedules = _read_numeric_strings(manager._preprocess_schedules)  # type: ignore[method-assign]
+    if not getattr(manager._preprocess_hyperparams, "sb3_dfp_learning_rate", False):
+        manager._preprocess_hyperparams = _with_dfp_learning_rate(manager._preprocess_hyperparams)  # type: ignore[method-assign]
     if not getattr(manager.hyperparameters_optimization, "sb3_dfp_heartbeat", False):
         manager.hyperparameters_optimization = _with_heartbeat(manager.hyperparameters_optimization)  # type: ignore[method-assign]
     # ``python -m rl_zoo3.<command>``: the module being run

@@ -21,6 +21,7 @@ from minigrid_maps import first_optimum_and_kept  # noqa: E402
 from mountain_car_action_values import Counterfactual  # noqa: E402
 from prediction_errors import episode_statistics  # noqa: E402
 from sample_efficiency import TimedEvalCallback, stayed_solved  # noqa: E402
+from zoo_runs import env_steps_at  # noqa: E402
 
 from sb3_dfp import DFP  # noqa: E402
 from sb3_dfp.ensemble_dfp.policies import exploration_scores  # noqa: E402
@@ -49,6 +50,13 @@ def test_stayed_solved_counts_the_evaluations_after_the_first_solve(mean_rewards
     # Two episodes per evaluation, averaged as the EvalCallback file is
     results = np.repeat(np.array(mean_rewards, dtype=float)[:, None], 2, axis=1)
     assert stayed_solved({"results": results}) == expected
+
+
+def test_env_steps_of_the_zoo_timesteps_with_an_action_repeat():
+    # Episodes of 10 and 8 env steps took 3 and 2 timesteps at 4 env steps each (the last one short)
+    timesteps = np.array([2, 3, 4, 5, 7])
+    assert env_steps_at(timesteps, np.array([10, 8]), action_repeat=4).tolist() == [8, 10, 14, 18, 26]
+    assert env_steps_at(timesteps, np.array([10, 8]), action_repeat=1).tolist() == timesteps.tolist()
 
 
 @pytest.mark.parametrize(

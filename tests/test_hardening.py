@@ -236,18 +236,26 @@ def test_numbers_as_yaml_gives_them_are_read():
             small_model(**bad)
 
 
-def test_the_zoo_reads_a_yaml_string_learning_rate():
+def test_the_zoo_reads_a_yaml_string_learning_rate_and_keeps_dfp_s_decay(tmp_path):
+    import argparse
+
     import rl_zoo3.exp_manager
 
     from sb3_dfp.zoo import register
 
     register()
-    schedules = rl_zoo3.exp_manager.ExperimentManager._preprocess_schedules({"learning_rate": "1e-4"})
-    assert schedules["learning_rate"](1.0) == pytest.approx(1e-4)
-    # The zoo's own schedule strings still work
-    assert rl_zoo3.exp_manager.ExperimentManager._preprocess_schedules({"learning_rate": "lin_1e-3"})["learning_rate"](
-        0.5
-    ) == pytest.approx(5e-4)
+
+    def preprocessed_learning_rate(algo: str, learning_rate: str) -> object:
+        manager = rl_zoo3.exp_manager.ExperimentManager(argparse.Namespace(), algo, "CartPole-v1", str(tmp_path), verbose=0)
+        entry = {"policy": "MlpPolicy", "n_timesteps": 100, "learning_rate": learning_rate}
+        return manager._preprocess_hyperparams(entry)[0]["learning_rate"]
+
+    # DFP gets the float, which it decays itself; the zoo's own algorithms a constant schedule
+    assert preprocessed_learning_rate("dfp", "1e-4") == 1e-4
+    assert preprocessed_learning_rate("ensemble_dfp", "1e-4") == 1e-4
+    assert preprocessed_learning_rate("dqn", "1e-4")(1.0) == pytest.approx(1e-4)
+    # The zoo's own schedule strings still work, for DFP too
+    assert preprocessed_learning_rate("dfp", "lin_1e-3")(0.5) == pytest.approx(5e-4)
 
 
 # 14. CnnPolicy inputs and layer sizes

@@ -1,5 +1,6 @@
 """The RL Zoo's own commands, run as a user runs them, from another folder."""
 
+import json
 import os
 import pkgutil
 import signal
@@ -16,6 +17,7 @@ import pytest
 from optuna.storages import RetryFailedTrialCallback
 from optuna.trial import TrialState
 from postgres import find_binaries, throwaway_server
+from stable_baselines3.common.monitor import load_results
 
 from sb3_dfp import DFP, EnsembleDFP, MeasurementWrapper
 from sb3_dfp.zoo import convert_dfp_params, hyperparams_path, sample_dfp_params, sample_ensemble_dfp_params
@@ -49,6 +51,14 @@ def test_train_then_enjoy_with_the_default_hyperparameters(tmp_path):
     # The project's MountainCar setup: 4 measurements, scaled
     assert model.observation_space["measurements"].shape == (4,)
     assert list(model.measurement_scales) == [0.5, 0.05, 0.0005, 10.0]
+    # The run read back as the benchmark reads it: the evaluation at 1000 actions of 4 env steps
+    # is at 4000 env steps, less up to 3 for each episode whose last action ended it early
+    benchmark = Path(__file__).parent.parent / "benchmarks" / "zoo_runs.py"
+    lines = run([sys.executable, str(benchmark), "logs", "--action-repeat", "4"], tmp_path).splitlines()
+    result = json.loads(lines[0])
+    episodes = len(load_results(str(tmp_path / "logs" / "dfp" / "MountainCar-v0_1")))
+    assert len(lines) == 1 and 4000 - 3 * episodes <= result["final_at"] <= 4000 and result["eval_episodes"] == 2
+    assert result["solved_at"] is None and not result["final_solved"]
     output = zoo(
         "enjoy", "--algo", "dfp", "--env", "MountainCar-v0", "-f", "logs", "-n", "250", "--no-render", folder=tmp_path
     )
@@ -59,10 +69,13 @@ def test_train_then_enjoy_with_the_default_hyperparameters(tmp_path):
 
 def test_any_discrete_env_trains_from_an_entry_with_only_policy_and_budget(tmp_path):
     # No env_wrapper: the zoo builds a VecEnv of plain observations, and DFP measures its return
-    (tmp_path / "conf.yml").write_text("Acrobot-v1:\n  policy: 'MlpPolicy'\n  n_timesteps: 600\n  learning_rate: 1e-3\n")
+    entry = "policy: 'MlpPolicy'\n  n_timesteps: 600\n  learning_rate: 1e-3\n  lr_decay_fraction: 0.5\n"
+    (tmp_path / "conf.yml").write_text(f"Acrobot-v1:\n  {entry}")
     zoo("train", "--algo", "dfp", "--env", "Acrobot-v1", "-c", "conf.yml", *FAST, folder=tmp_path)
     model = DFP.load(tmp_path / "logs" / "dfp" / "Acrobot-v1_1" / "Acrobot-v1.zip")
     assert model.observation_space["measurements"].shape == (1,) and model.lr_schedule(1.0) == pytest.approx(1e-3)
+    # The zoo's float learning rate is DFP's: it decays (by the default 0.2) after half the training
+    assert model.lr_schedule(0.4) == pytest.approx(2e-4)
 
 
 def test_enjoy_and_record_video_act_greedily(monkeypatch):
