@@ -44,7 +44,8 @@ def test_startup_hook_imports_nothing_heavy(tmp_path):
 
 
 def test_train_then_enjoy_with_the_default_hyperparameters(tmp_path):
-    output = zoo("train", "--algo", "dfp", "--env", "MountainCar-v0", "-n", "1500", *FAST, folder=tmp_path)
+    # (seeded: the run read back below must not solve MountainCar by chance in 1500 actions)
+    output = zoo("train", "--algo", "dfp", "--env", "MountainCar-v0", "-n", "1500", "--seed", "0", *FAST, folder=tmp_path)
     assert f"Loading hyperparameters from: {hyperparams_path('dfp')}" in output
     model_path = tmp_path / "logs" / "dfp" / "MountainCar-v0_1" / "MountainCar-v0.zip"
     model = DFP.load(model_path)
