@@ -11,13 +11,14 @@
 MountainCar-v0:
   n_timesteps: !!float 2e4
   policy: 'MlpPolicy'
-  # [position, velocity, energy, return]; the goal weighs the return double (it was [0, 0, 1, 1]:
-  # on fresh seeds 40-44, 5 of 5 end solved against 2 of 5, but later; docs/dfp.md)
+  # [position, velocity, energy, return]; the goal weighs the return four times the energy (pure
+  # energy pumping scores -120, so the energy's short-term gains must not decide): [0, 0, 1, 2]
+  # ended solved in 3 of 5 fresh seeds through the zoo, this goal in 5 of 5 (docs/dfp.md)
   env_wrapper:
     - gymnasium.wrappers.RepeatAction:
         num_repeats: 4
     - sb3_dfp.envs.MountainCarEnergyMeasurements:
-        goal: [0.0, 0.0, 1.0, 2.0]
+        goal: [0.0, 0.0, 1.0, 4.0]
   measurement_scales: [0.5, 0.05, 0.0005, 10.0]
   # The measurements are the state here (no perception input): read at these scales, as tuned
   measurement_input_scales: [0.5, 0.05, 0.0005, 10.0]

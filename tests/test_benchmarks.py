@@ -19,6 +19,7 @@ from benchmark_utils import load_entry, make_env, make_model, read_entries  # no
 from ensemble_exploration import score_parts  # noqa: E402
 from minigrid_maps import first_optimum_and_kept  # noqa: E402
 from mountain_car_action_values import Counterfactual  # noqa: E402
+from mountain_car_energy_pumping import PushWithTheVelocity  # noqa: E402
 from prediction_errors import episode_statistics  # noqa: E402
 from sample_efficiency import TimedEvalCallback, stayed_solved  # noqa: E402
 from zoo_runs import env_steps_at  # noqa: E402
@@ -65,6 +66,16 @@ def test_env_steps_of_the_zoo_timesteps_with_an_action_repeat():
 )
 def test_small_map_optimum_and_whether_it_is_kept(green_goals, expected):
     assert first_optimum_and_kept(np.array(green_goals, dtype=float)) == expected
+
+
+def test_energy_pumping_reaches_the_flag_but_not_in_110_steps(tmp_path):
+    # The baseline the MountainCar goal is weighed against: it swings up every time, never fast
+    output = run_script("mountain_car_energy_pumping.py", "--episodes", "5", "--action-repeats", "4", folder=tmp_path)
+    result = json.loads(output)
+    assert result["action_repeat"] == 4 and result["episodes"] == 5
+    assert -200.0 < result["worst"] <= result["best"] < -110.0
+    policy = PushWithTheVelocity()
+    assert policy.predict(np.array([[-0.5, 0.0], [-0.5, -0.01], [0.2, 0.03]]))[0].tolist() == [2, 0, 2]
 
 
 def test_counterfactual_of_the_action_taken_replays_the_real_episode():

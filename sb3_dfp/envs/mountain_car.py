@@ -98,7 +98,7 @@ class MountainCarEnergyMeasurements(MountainCarMeasurements):
     [position, velocity, energy, return], goal [0, 0, 1, 1]: the energy changes within DFP's
     32-step horizon while the car swings up, which the thesis' measurements alone do not show
     from the valley. The project's MountainCar setup (``hyperparams/dfp.yml``, which weighs the
-    return double: goal [0, 0, 1, 2]).
+    return four times the energy: goal [0, 0, 1, 4]).
 
     :param env: a MountainCar env
     :param goal: the fixed goal, one weight per measurement
