@@ -35,11 +35,9 @@ def main() -> None:
     args = parser.parse_args()
 
     for repeat in args.action_repeats:
+        # (a repeat of 1 is the plain env)
         env = make_vec_env(
-            "MountainCar-v0",
-            seed=args.seed,
-            wrapper_class=gym.wrappers.RepeatAction if repeat > 1 else None,
-            wrapper_kwargs=dict(num_repeats=repeat) if repeat > 1 else None,
+            "MountainCar-v0", seed=args.seed, wrapper_class=gym.wrappers.RepeatAction, wrapper_kwargs=dict(num_repeats=repeat)
         )
         returns, _ = evaluate_policy(PushWithTheVelocity(), env, n_eval_episodes=args.episodes, return_episode_rewards=True)
         report(
