@@ -3,24 +3,32 @@
 # 0.05, and DFP's (lr 1e-4 decayed x0.2 at half of the training, buffer 20000, batch 64, offsets 1..32
 # with temporal coefficients [0, 0, 0, 0.5, 0.5, 1]).
 
-# The thesis' measurements [position, velocity, return] never see the flag from the valley within
-# 32 steps; the mechanical energy changes within the horizon while the car swings up.
-# DFP's tuned entry (hyperparams/dfp.yml), checked on 5 seeds for EnsembleDFP (docs/ensemble_dfp.md)
+# DFP's MountainCar entry (hyperparams/dfp.yml: [position, velocity, energy, return], the goal
+# weighing the return four times the energy, an action every 4 env steps), and half of the
+# training episodes acting for their goal: exploring by uncertainty in every episode, the greedy
+# policy ended at -136 and -132 on seeds 69 and 70 (DFP: -104, -101); with these, 4 of 4 seeds
+# (69-72) end solved (docs/ensemble_dfp.md)
 MountainCar-v0:
-  n_timesteps: !!float 4e4
+  n_timesteps: !!float 2e4
   policy: 'MlpPolicy'
-  # [position, velocity, energy, return], goal [0, 0, 1, 1]
-  env_wrapper: sb3_dfp.envs.MountainCarEnergyMeasurements
+  env_wrapper:
+    - gymnasium.wrappers.RepeatAction:
+        num_repeats: 4
+    - sb3_dfp.envs.MountainCarEnergyMeasurements:
+        goal: [0.0, 0.0, 1.0, 4.0]
   measurement_scales: [0.5, 0.05, 0.0005, 10.0]
   measurement_input_scales: [0.5, 0.05, 0.0005, 10.0]
   learning_rate: !!float 1e-4
   batch_size: 256
   buffer_size: 50000
   train_freq: 16
-  gradient_steps: 4
-  exploration_fraction: 0.301
+  gradient_steps: 16
+  learning_starts: 250
+  exploration_fraction: 0.1505
   exploration_final_eps: 0.086
+  lr_decay_fraction: 0.25
   temporal_coefficients: 'uniform'
+  goal_directed_episodes: 0.5
   # (no perception_arch: the measurements are the only input)
   policy_kwargs: "dict(measurement_arch=[128, 128], goal_arch=[128, 128], stream_arch=[1024])"
 
