@@ -6,8 +6,8 @@
 # DFP's MountainCar entry (hyperparams/dfp.yml: [position, velocity, energy, return], the goal
 # weighing the return four times the energy, an action every 4 env steps), and half of the
 # training episodes acting for their goal: exploring by uncertainty in every episode, the greedy
-# policy ended at -136 and -132 on seeds 69 and 70 (DFP: -104, -101); with these, 4 of 4 seeds
-# (69-72) end solved (docs/ensemble_dfp.md)
+# policy ended at -136 and -132 on seeds 69 and 70 (DFP: -104, -101); with these, seeds 69-72
+# and fresh seeds 73-76 end solved, 8 of 8 as DFP (docs/ensemble_dfp.md)
 MountainCar-v0:
   n_timesteps: !!float 2e4
   policy: 'MlpPolicy'
