@@ -7,7 +7,7 @@
 # weighing the return four times the energy, an action every 4 env steps), and half of the
 # training episodes acting for their goal: exploring by uncertainty in every episode, the greedy
 # policy ended at -136 and -132 on seeds 69 and 70 (DFP: -104, -101); with these, seeds 69-72
-# and fresh seeds 73-76 end solved, 8 of 8 as DFP (docs/ensemble_dfp.md)
+# and fresh seeds 73-78 end solved, 10 of 10 as DFP (docs/ensemble_dfp.md)
 MountainCar-v0:
   n_timesteps: !!float 2e4
   policy: 'MlpPolicy'
