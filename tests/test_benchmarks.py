@@ -317,6 +317,13 @@ def test_prediction_errors_against_what_the_episode_did():
     assert statistics["no_progress"].tolist() == [False, False, False, True]
 
 
+def test_ensemble_mountain_car_entry_is_dfps_with_half_of_the_episodes_goal_directed():
+    # The zoo reads one file per algorithm, so the entry is a copy: a change to DFP's must be made to both
+    ensemble_entry = load_entry("ensemble_dfp", "MountainCar-v0")
+    assert ensemble_entry.pop("goal_directed_episodes") == 0.5
+    assert ensemble_entry == load_entry("dfp", "MountainCar-v0")
+
+
 @pytest.mark.parametrize(
     ("algo", "env_id"), [(algo, env_id) for algo in ("dfp", "ensemble_dfp") for env_id in read_entries(algo)]
 )
