@@ -3,7 +3,7 @@ The thesis' MiniGrid experiments with the shipped hyperparameters (``hyperparams
 
 - ``small``: greedy green goals per 100-step episode every ``--eval-every`` steps (optimum 20),
   the final evaluation, and whether every evaluation after the first optimum stays >= 19;
-- ``medium``: one goal-agnostic model per seed (``goal_space="pos-neg"``, the shipped entry),
+- ``medium``: one goal-agnostic model per seed (goals drawn per episode, the shipped entry),
   evaluated with the goals [1, 0], [0, 1], [1, 1], [1, -1] and [-1, 1] (green and blue goals per
   episode: does it follow the goal?); ``--train-goal 1 0`` trains with that fixed goal instead,
   the reference of the DFP paper's claim that goal-agnostic training loses little;

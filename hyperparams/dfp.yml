@@ -73,9 +73,11 @@ MiniGridDFP-Medium-v0:
   temporal_coefficients: 'uniform'
   exploration_final_eps: 0.05
   policy_kwargs: "dict(goal_direction_input=True)"
-  # Goal-agnostic training: any goal works at test time
+  # Goal-agnostic training: any goal works at test time. The goals' directions cover those of
+  # [-1, 1]^2 evenly: drawn per weight, goals near the axes ([1, 0]) were half as many as near the
+  # diagonals, and [1, 0] took blue on the way in 3 of 10 seeds
   env_kwargs:
-    goal_space: pos-neg
+    goal_space: pos-neg-sphere
 
 MiniGridDFP-Large-v0:
   n_timesteps: !!float 1e5

@@ -65,7 +65,8 @@ MiniGridDFP-Medium-v0:
   exploration_final_eps: 0.05
   goal_directed_episodes: 0.5
   policy_kwargs: "dict(goal_direction_input=True)"
-  # Goal-agnostic training: any goal works at test time
+  # Goal-agnostic training: any goal works at test time. Drawn per weight, not as DFP's entry now
+  # (evenly spread directions: seed 1 then met 2 of the 4 goal-following criteria)
   env_kwargs:
     goal_space: pos-neg
 

@@ -356,6 +356,28 @@ def test_goal_drawn_per_episode():
     assert positive.reset(seed=1)[0]["goal"].min() >= 0
 
 
+def goal_directions(goal_space: str, n_goals: int = 4000) -> np.ndarray:
+    """The angles (degrees) of the first two weights of goals drawn from ``goal_space``."""
+    env = corridor_env(goal_space=goal_space, max_steps=3)
+    env.reset(seed=0)
+    goals = np.array([env.reset()[0]["goal"] for _ in range(n_goals)])
+    if goal_space.endswith("-sphere"):
+        np.testing.assert_allclose(np.linalg.norm(goals, axis=1), 1.0, rtol=1e-5)
+    return np.degrees(np.arctan2(goals[:, 1], goals[:, 0]))
+
+
+def test_sphere_goal_spaces_draw_directions_uniformly():
+    # Per weight uniform, goals near the diagonal ([1, 1]) outnumber those near an axis ([1, 0]);
+    # the sphere's directions do not favour either
+    def near(angles, centre):
+        return np.mean(np.abs(angles - centre) < 10)
+
+    box, sphere = goal_directions("pos-neg"), goal_directions("pos-neg-sphere")
+    assert near(box, 45) > 1.4 * near(box, 0)
+    assert 0.8 < near(sphere, 45) / near(sphere, 0) < 1.25
+    assert goal_directions("pos-sphere").min() >= 0 and goal_directions("pos-sphere").max() <= 90
+
+
 class NaNMeasurement(gym.Wrapper):
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)

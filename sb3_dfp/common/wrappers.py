@@ -14,7 +14,8 @@ from sb3_dfp.common.contract import DFP_KEYS, GOAL_KEY, MEASUREMENTS_KEY, OBSERV
 
 MeasureFunction = Callable[[Any, float, dict[str, Any]], Any]
 
-GOAL_SPACES = ("pos", "pos-neg")
+# Per weight uniform in [0, 1] or [-1, 1] (the paper's), or unit goals of uniformly drawn direction
+GOAL_SPACES = ("pos", "pos-neg", "pos-sphere", "pos-neg-sphere")
 
 
 class Measure(ABC):
@@ -65,7 +66,10 @@ class MeasurementWrapper(gym.Wrapper):
     :param n_measurements: how many measurements ``measure`` returns (read from a :class:`Measure`)
     :param goal: the fixed goal, one weight per measurement (default: all ones)
     :param goal_space: draw a new goal for every episode instead, uniformly from [0, 1] ("pos")
-        or [-1, 1] ("pos-neg") per measurement (goal-agnostic training, as in the thesis)
+        or [-1, 1] ("pos-neg") per measurement (goal-agnostic training, as in the thesis), or as a
+        unit vector whose direction is uniform over those of [0, 1]^n ("pos-sphere") or of
+        [-1, 1]^n ("pos-neg-sphere"): only a goal's direction decides the greedy action, and
+        per-weight draws put up to twice as many goals near the diagonals as near the axes
     :param keep_observation: keep the env's own observation under ``observation`` (an env whose
         observation is already a Dict keeps its own keys instead, as SB3 has no nested spaces)
     :param reward_from_goal: replace the env's reward by the goal-weighted change of the
@@ -119,6 +123,16 @@ class MeasurementWrapper(gym.Wrapper):
         self.goal = check_goal(goal, self.n_measurements)
         self.goal_space = None
 
+    def _draw_goal(self, goal_space: str) -> np.ndarray:
+        if goal_space.endswith("-sphere"):
+            # An isotropic normal's direction is uniform on the sphere; |.| folds it onto [0, 1]^n
+            direction = self.np_random.standard_normal(self.n_measurements)
+            if goal_space == "pos-sphere":
+                direction = np.abs(direction)
+            return (direction / np.maximum(np.linalg.norm(direction), 1e-8)).astype(np.float32)
+        low = 0.0 if goal_space == "pos" else -1.0
+        return self.np_random.uniform(low, 1.0, size=self.n_measurements).astype(np.float32)
+
     def _measurements(self, observation: Any, reward: SupportsFloat, info: dict[str, Any]) -> np.ndarray:
         measurements = np.asarray(self.measure(observation, float(reward), info), dtype=np.float32).reshape(-1)
         if measurements.shape != (self.n_measurements,):
@@ -142,8 +156,7 @@ class MeasurementWrapper(gym.Wrapper):
         if isinstance(self.measure, Measure):
             self.measure.reset()
         if self.goal_space is not None:
-            low = 0.0 if self.goal_space == "pos" else -1.0
-            self.goal = self.np_random.uniform(low, 1.0, size=self.n_measurements).astype(np.float32)
+            self.goal = self._draw_goal(self.goal_space)
         self._last_measurements = self._measurements(observation, 0.0, info)
         return self._dict_observation(observation, self._last_measurements), info
 

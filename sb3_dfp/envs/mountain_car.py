@@ -74,7 +74,7 @@ class MountainCarMeasurements(MeasurementWrapper):
     :param env: a MountainCar env
     :param measurements: which measurements (see :class:`MountainCarMeasure`)
     :param goal: the fixed goal, one weight per measurement (default: only the return counts)
-    :param goal_space: draw a goal per episode instead ("pos" or "pos-neg")
+    :param goal_space: draw a goal per episode instead (see :class:`~sb3_dfp.common.wrappers.MeasurementWrapper`)
     :param keep_observation: also keep [position, velocity] as the ``observation`` input
     """
 
@@ -102,7 +102,7 @@ class MountainCarEnergyMeasurements(MountainCarMeasurements):
 
     :param env: a MountainCar env
     :param goal: the fixed goal, one weight per measurement
-    :param goal_space: draw a goal per episode instead ("pos" or "pos-neg")
+    :param goal_space: draw a goal per episode instead (see :class:`~sb3_dfp.common.wrappers.MeasurementWrapper`)
     :param keep_observation: also keep [position, velocity] as the ``observation`` input
     """
 

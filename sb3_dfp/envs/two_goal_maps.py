@@ -184,7 +184,7 @@ def make_map(
 
     :param map_name: "small", "medium" or "large"
     :param goal: fixed goal weights for [green, blue] (default [1, 1])
-    :param goal_space: draw a goal per episode instead ("pos" or "pos-neg")
+    :param goal_space: draw a goal per episode instead (see :class:`~sb3_dfp.common.wrappers.MeasurementWrapper`)
     :param kwargs: the map's own parameters (``max_steps``, ``render_mode``...)
     """
     if map_name not in MAPS:

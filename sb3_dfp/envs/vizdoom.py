@@ -50,7 +50,7 @@ class VizdoomMeasurements(MeasurementWrapper):
 
     :param env: a ViZDoom env with ``screen`` and ``gamevariables`` observations
     :param goal: fixed goal weights, one per game variable (default: all ones)
-    :param goal_space: draw a goal per episode instead ("pos" or "pos-neg")
+    :param goal_space: draw a goal per episode instead (see :class:`~sb3_dfp.common.wrappers.MeasurementWrapper`)
     :param screen_size: side of the grayscale screen (the DFP paper: 84)
     """
 
