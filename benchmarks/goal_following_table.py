@@ -10,7 +10,8 @@ issue's targets checked per seed::
 Targets, per seed: for [1, 0] and [0, 1] the asked colour at least 4x the other; for [1, -1] green
 at least 80% of what [1, 0] collects, with blue <= 0.5 per episode; [1, 1] at least as many goals
 in total as the better single goal; and, over the seeds, the sampled-goal model with [1, 0]
-reaching at least 90% of the fixed-goal model's green count.
+reaching at least 90% of the fixed-goal model's green count, read both over the seeds (the means)
+and per seed.
 """
 
 import argparse
@@ -32,6 +33,16 @@ def seed_targets(test_goals: dict[str, list[float]]) -> dict[str, bool]:
         "[1,-1] green >= 80% of [1,0], blue <= 0.5": green_not_blue[0] >= 0.8 * green_goal[0] and green_not_blue[1] <= 0.5,
         "[1,1] total >= best single": sum(both) >= max(green_goal[0], blue_goal[1]),
     }
+
+
+def green_kept_per_seed(sampled: list[dict[str, Any]], fixed: list[dict[str, Any]]) -> list[bool]:
+    """
+    Per sampled-goal model, whether [1, 0]'s green reaches 90% of the fixed-goal reference's: the
+    reference of the same seed where there is one, else the mean of the references.
+    """
+    green = {result["seed"]: result["test_goals"][GOALS[0]][0] for result in fixed}
+    mean_green = np.mean(list(green.values()))
+    return [result["test_goals"][GOALS[0]][0] >= 0.9 * green.get(result["seed"], mean_green) for result in sampled]
 
 
 def table(results: list[dict[str, Any]]) -> str:
@@ -60,6 +71,10 @@ def table(results: list[dict[str, Any]]) -> str:
         lines.append(
             f"- [1,0] green, sampled-goal models {sampled_green:.2f} against fixed-goal {fixed_green:.2f} "
             f"({sampled_green / fixed_green:.0%}; target >= 90%)"
+        )
+        lines.append(
+            f"- [1,0] green >= 90% of the same seed's fixed-goal model (of their mean if it has none): "
+            f"{sum(green_kept_per_seed(sampled, fixed))} of {len(sampled)} seeds"
         )
     return "\n".join(lines)
 

@@ -17,6 +17,7 @@ BENCHMARKS = Path(__file__).parent.parent / "benchmarks"
 sys.path.insert(0, str(BENCHMARKS))
 from benchmark_utils import load_entry, make_env, make_model, read_entries  # noqa: E402
 from ensemble_exploration import score_parts  # noqa: E402
+from goal_following_table import green_kept_per_seed  # noqa: E402
 from minigrid_maps import first_optimum_and_kept  # noqa: E402
 from mountain_car_action_values import Counterfactual  # noqa: E402
 from mountain_car_energy_pumping import PushWithTheVelocity  # noqa: E402
@@ -170,6 +171,16 @@ def test_the_thesis_score_splits_into_disagreement_and_spread():
     # Members that agree have no disagreement, whatever the shape of their prediction
     agreed = score_parts(predictions[:, :1].expand(-1, 5, -1, -1, -1), 0.05)
     assert agreed["disagreement"].abs().max() < 1e-6 and (agreed["spread"] > 0).any()
+
+
+def test_green_kept_per_seed_compares_with_the_same_seeds_reference_or_the_mean():
+    def model(seed, green):
+        return {"seed": seed, "test_goals": {"[1.0, 0.0]": [green, 0.0]}}
+
+    fixed = [model(0, 20.0), model(1, 10.0)]
+    # seed 0 against 20 (18 is 90%), seed 1 against 10, seed 2 against their mean, 15 (13.5 is 90%)
+    sampled = [model(0, 18.0), model(1, 8.9), model(2, 13.4), model(0, 17.9), model(2, 13.5)]
+    assert green_kept_per_seed(sampled, fixed) == [True, False, False, False, True]
 
 
 @pytest.mark.slow
