@@ -46,6 +46,8 @@ def run(seed: int, args: argparse.Namespace) -> dict[str, Any]:
     start = time.perf_counter()
     model.learn(budget)
     result: dict[str, Any] = {"seed": seed, "steps": budget, "train_minutes": round((time.perf_counter() - start) / 60, 1)}
+    if args.hyperparams:
+        result["hyperparams"] = args.hyperparams
     for goal in TEST_GOALS:
         env = make_env(entry, ENV_ID, seed + 10_000)
         set_goal(env, goal)
