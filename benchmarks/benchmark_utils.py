@@ -88,6 +88,11 @@ def report(result: dict[str, Any], out: Path | None) -> None:
             file.write(line + "\n")
 
 
+def recorded_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The run's ``--hyperparams`` for its result line, so that a probe's line says what it overrode (nothing if none)."""
+    return {"hyperparams": args.hyperparams} if args.hyperparams else {}
+
+
 def add_run_arguments(parser: argparse.ArgumentParser, default_seeds: list[int]) -> None:
     """The options every benchmark script shares: seeds, overrides of the shipped entry, results file."""
     parser.add_argument("--seeds", type=int, nargs="+", default=default_seeds)

@@ -41,7 +41,8 @@ def green_kept_per_seed(sampled: list[dict[str, Any]], fixed: list[dict[str, Any
     reference of the same seed where there is one, else the mean of the references.
     """
     green = {result["seed"]: result["test_goals"][GOALS[0]][0] for result in fixed}
-    mean_green = np.mean(list(green.values()))
+    # Over every reference model, as the ratio of means is
+    mean_green = np.mean([result["test_goals"][GOALS[0]][0] for result in fixed])
     return [result["test_goals"][GOALS[0]][0] >= 0.9 * green.get(result["seed"], mean_green) for result in sampled]
 
 

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, report
+from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, recorded_overrides, report
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -101,8 +101,7 @@ def run(map_name: str, algo: str, seed: int, args: argparse.Namespace) -> dict[s
     result: dict[str, Any] = {"map": map_name, "algo": algo, "seed": seed, "steps": steps}
     if args.train_goal is not None:
         result["train_goal"] = args.train_goal
-    if args.hyperparams:
-        result["hyperparams"] = args.hyperparams
+    result.update(recorded_overrides(args))
     if map_name == "small":
         evaluations = np.load(log_path / "evaluations.npz")
         green_goals = evaluations["results"].mean(axis=1)

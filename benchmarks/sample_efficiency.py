@@ -27,7 +27,15 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, monitored_env_steps, report
+from benchmark_utils import (
+    add_run_arguments,
+    load_entry,
+    make_env,
+    make_model,
+    monitored_env_steps,
+    recorded_overrides,
+    report,
+)
 from stable_baselines3.common.callbacks import EvalCallback
 
 ENV_ID = "MountainCar-v0"
@@ -105,7 +113,7 @@ def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> dict[str, 
         "final_at": evaluation.env_steps[-1],
         "stayed_solved": stayed_solved(results),
         "budget": int(budget),
-        **({"hyperparams": args.hyperparams} if args.hyperparams else {}),
+        **recorded_overrides(args),
     }
 
 

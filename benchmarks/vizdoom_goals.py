@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, report
+from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, recorded_overrides, report
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_dfp import set_goal
@@ -45,9 +45,12 @@ def run(seed: int, args: argparse.Namespace) -> dict[str, Any]:
     budget = args.steps or int(entry["n_timesteps"])
     start = time.perf_counter()
     model.learn(budget)
-    result: dict[str, Any] = {"seed": seed, "steps": budget, "train_minutes": round((time.perf_counter() - start) / 60, 1)}
-    if args.hyperparams:
-        result["hyperparams"] = args.hyperparams
+    result: dict[str, Any] = {
+        "seed": seed,
+        "steps": budget,
+        "train_minutes": round((time.perf_counter() - start) / 60, 1),
+        **recorded_overrides(args),
+    }
     for goal in TEST_GOALS:
         env = make_env(entry, ENV_ID, seed + 10_000)
         set_goal(env, goal)

@@ -375,7 +375,8 @@ def test_sphere_goal_spaces_draw_directions_uniformly():
     box, sphere = goal_directions("pos-neg"), goal_directions("pos-neg-sphere")
     assert near(box, 45) > 1.4 * near(box, 0)
     assert 0.8 < near(sphere, 45) / near(sphere, 0) < 1.25
-    assert goal_directions("pos-sphere").min() >= 0 and goal_directions("pos-sphere").max() <= 90
+    positive = goal_directions("pos-sphere")
+    assert positive.min() >= 0 and positive.max() <= 90
 
 
 class NaNMeasurement(gym.Wrapper):
