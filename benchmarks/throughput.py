@@ -3,11 +3,11 @@ Training throughput (env steps per second) of DFP and EnsembleDFP against SB3's 
 sb3-contrib's QR-DQN on MountainCar-v0, at matched settings: batch 128, train_freq 16,
 gradient_steps 8, learning_starts 1000, one torch thread; plus the collection-only speed of the
 same loop (no gradient step: the ceiling), and the time to sample a batch from the
-MultiHorizonReplayBuffer against SB3's DictReplayBuffer. DFP also runs as shipped (its
-MountainCar entry: wider layers, batch 256, an action every 4 env steps and 16 gradient steps per
-16 actions, so 4 per 16 env steps), against the zoo's DQN whose shipped entry is the matched
-settings, and with bootstrapped targets (an extra forward pass over the later observations of
-every sampled transition).
+MultiHorizonReplayBuffer against SB3's DictReplayBuffer (and with ``event_replay_fraction=0.5``).
+DFP also runs as shipped (its MountainCar entry: wider layers, batch 256, an action every 4 env
+steps and 16 gradient steps per 16 actions, so 4 per 16 env steps), against the zoo's DQN whose
+shipped entry is the matched settings, and with bootstrapped targets (an extra forward pass over
+the later observations of every sampled transition).
 
 The algorithms run alternately, ``--repeats`` rounds each, in this one process, so that they share
 the machine's load; the ratio of the medians is the figure to report.
@@ -16,6 +16,7 @@ the machine's load; the ratio of the medians is the figure to report.
 """
 
 import argparse
+import copy
 import time
 from collections.abc import Callable
 from typing import Any
@@ -99,15 +100,23 @@ def collection_only(make_contender: Callable[[int], BaseAlgorithm]) -> Callable[
 def sampling_microseconds(batch_sizes: tuple[int, ...], n_samples: int = 2000) -> dict[int, dict[str, float]]:
     """Time to sample a batch of each size from a full buffer of 10000 MountainCar transitions."""
     # Collected without gradient steps: the timing depends on the buffer's shape, not on what the policy learned
-    model = collection_only(make_dfp)(0)
+    # (recording the measurement changes, for the event replay's copy)
+    model = collection_only(lambda seed: make_dfp(seed, event_replay_fraction=0.5))(0)
     model.learn(10_000)
-    ours = model.replay_buffer
+    with_event_replay = model.replay_buffer
+    ours = copy.deepcopy(with_event_replay)
+    ours.event_replay_fraction = 0.0
     theirs = DictReplayBuffer(10_000, ours.observation_space, ours.action_space, device="cpu")
     for key in ours.observations:
         theirs.observations[key][:] = ours.observations[key]
         theirs.next_observations[key][:] = ours.observations[key]
     theirs.full = True
-    buffers = {"MultiHorizonReplayBuffer": ours, "DictReplayBuffer (SB3)": theirs}
+    buffers = {
+        "MultiHorizonReplayBuffer": ours,
+        "DictReplayBuffer (SB3)": theirs,
+        # MountainCar's measurements change at every step: the event draws' worst case
+        "same, event replay 0.5": with_event_replay,
+    }
     timings: dict[int, dict[str, float]] = {}
     for batch_size in batch_sizes:
         seconds = dict.fromkeys(buffers, 0.0)

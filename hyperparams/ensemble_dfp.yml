@@ -74,8 +74,12 @@ MiniGridDFP-Medium-v0:
 # found blue in 100k steps (they did at 51k and 75k at / 5; docs/ensemble_dfp.md).
 # Exploration (docs/ensemble_dfp.md, large map diagnosis): no epsilon (random turns in the lava
 # corridor end the walk), a buffer as long as the run (the few blue visits are not evicted), and
-# half of the episodes acting for their goal (they go back to what the members have learned).
-# Blue found in 4 of 5 fresh seeds against 3 of 5 (once each) with the thesis' settings.
+# half of the episodes acting for their goal (they go back to what the members have learned),
+# and a quarter of each batch among the rows before a blue visit (event replay: green and blue
+# share half of the batch), so that a few visits are learned from before the next ones.
+# Seeds 1-5: without the event replay blue was reached 0-12 times per seed and the greedy policy
+# asked for blue got it once per episode in none; with it, 13-135 times and in 4 of 5
+# (docs/ensemble_dfp.md, rare-event replay).
 MiniGridDFP-Large-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
@@ -85,6 +89,7 @@ MiniGridDFP-Large-v0:
   exploration_final_eps: 0.0
   buffer_size: 100000
   goal_directed_episodes: 0.5
+  event_replay_fraction: 0.5
   env_kwargs:
     goal_space: pos-neg
 

@@ -61,7 +61,7 @@ def convert_dfp_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
 
 
 def sample_dfp_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]) -> dict[str, Any]:
-    """Optuna sampler for DFP: learning rate, batch and buffer sizes, replay ratio, exploration, targets, objective, layers."""
+    """Optuna sampler for DFP: learning rate, batch and buffer sizes, replay, exploration, targets, objective, layers."""
     raw = {
         "learning_rate": trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True),
         "batch_size_pow": trial.suggest_int("batch_size_pow", 5, 8),
@@ -72,6 +72,7 @@ def sample_dfp_params(trial: optuna.Trial, n_actions: int, n_envs: int, addition
         "exploration_final_eps": trial.suggest_float("exploration_final_eps", 0.0, 0.2),
         "exploration_duration": trial.suggest_categorical("exploration_duration", [1, 4, 16, 64]),
         "bootstrapped_target_weight": trial.suggest_categorical("bootstrapped_target_weight", [0.0, 0.5, 1.0]),
+        "event_replay_fraction": trial.suggest_categorical("event_replay_fraction", [0.0, 0.25, 0.5]),
         # Presets fit any number of future steps, so no combination is invalid
         "temporal_coefficients": trial.suggest_categorical("temporal_coefficients", list(TEMPORAL_PRESETS)),
         "net_arch": trial.suggest_categorical("net_arch", list(NET_ARCHS)),

@@ -145,6 +145,7 @@ class Feeder:
     min_horizon=st.integers(1, 3),
     mask_after_termination=st.booleans(),
     with_later_steps=st.booleans(),
+    event_replay_fraction=st.sampled_from([0.0, 0.5, 1.0]),
     seed=st.integers(0, 2**16),
 )
 def test_targets_match_reference(
@@ -157,6 +158,7 @@ def test_targets_match_reference(
     min_horizon,
     mask_after_termination,
     with_later_steps,
+    event_replay_fraction,
     seed,
 ):
     rng = np.random.default_rng(seed)
@@ -171,6 +173,7 @@ def test_targets_match_reference(
         min_horizon=min_horizon,
         mask_after_termination=mask_after_termination,
         later_steps=[k for k in (1, 2, 3, 4, 8, 16) if with_later_steps and k < future_steps[-1]],
+        event_replay_fraction=event_replay_fraction,
     )
     feeder = Feeder(buffer, rng, p_terminate, p_truncate)
     feeder.add_steps(n_steps)
@@ -179,6 +182,52 @@ def test_targets_match_reference(
             buffer.sample(8)
         return
     feeder.check_samples(mask_after_termination, min_horizon)
+
+
+def test_event_replay_draws_the_rows_before_a_rare_change():
+    """A measurement that changed once is learned from as often as one that changes every 10 steps."""
+    np.random.seed(0)
+    buffers = {
+        fraction: MultiHorizonReplayBuffer(
+            1000, make_space(), spaces.Discrete(2), device="cpu", event_replay_fraction=fraction
+        )
+        for fraction in (0.0, 0.5)
+    }
+    goal = np.ones((1, N_MEASUREMENTS))
+    for buffer in buffers.values():
+        measurements = np.zeros((1, N_MEASUREMENTS))
+        for step in range(1500):
+            next_measurements = measurements.copy()
+            next_measurements[0, 0] += step % 10 == 9
+            # The one change of the second measurement, at the 4th step of the episode starting at 1200
+            next_measurements[0, 1] += step == 1203
+            done = step % 100 == 99
+            buffer.add(
+                {"measurements": measurements, "goal": goal, "observation": np.full((1, 1), step)},
+                {"measurements": next_measurements, "goal": goal, "observation": np.full((1, 1), step)},
+                np.zeros((1, 1)),
+                np.zeros(1),
+                np.array([done], dtype=np.float32),
+                [{}],
+            )
+            measurements = np.zeros((1, N_MEASUREMENTS)) if done else next_measurements
+    shares = {}
+    for fraction, buffer in buffers.items():
+        samples = buffer.sample(4000)
+        sees_rare_change = samples.targets[:, -1, 1].numpy() > 0
+        shares[fraction] = sees_rare_change.mean()
+        steps = samples.observations["observation"][:, 0].numpy()
+        # Only the episode's rows up to the change see it, and no overwritten row is drawn
+        assert set(steps[sees_rare_change]) <= {1200, 1201, 1202, 1203}
+        assert steps.min() >= 500
+    # 4 rows of 1000 uniformly; with the event replay, half of the batch split between the two measurements
+    assert shares[0.0] < 0.02
+    assert 0.22 < shares[0.5] < 0.28
+
+
+def test_event_replay_fraction_is_checked():
+    with pytest.raises(ValueError, match="event_replay_fraction"):
+        MultiHorizonReplayBuffer(8, make_space(), spaces.Discrete(2), event_replay_fraction=1.5)
 
 
 def test_later_steps_are_checked():

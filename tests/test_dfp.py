@@ -212,6 +212,27 @@ def test_a_loaded_replay_buffer_samples_what_the_model_needs(tmp_path):
     assert plain.replay_buffer.sample(4).later_observations is None
 
 
+def test_event_replay_is_the_models_choice_and_needs_recorded_changes(tmp_path):
+    model = small_model(event_replay_fraction=0.5)
+    model.learn(200)
+    assert model.replay_buffer.event_replay_fraction == 0.5
+    # The corridor's counters change: their changes were recorded, row by row
+    assert model.replay_buffer.measurement_changes[:, : model.replay_buffer.size()].any()
+    model.save_replay_buffer(tmp_path / "with_changes")
+    plain = small_model()
+    plain.learn(200)
+    plain.save_replay_buffer(tmp_path / "without_changes")
+    with pytest.raises(ValueError, match="collected with event_replay_fraction=0"):
+        small_model(event_replay_fraction=0.5).load_replay_buffer(tmp_path / "without_changes")
+    uniform = small_model()
+    uniform.load_replay_buffer(tmp_path / "with_changes")
+    assert uniform.replay_buffer.event_replay_fraction == 0.0
+    again = small_model(event_replay_fraction=0.25)
+    again.load_replay_buffer(tmp_path / "with_changes")
+    again.learn(100, reset_num_timesteps=False)
+    assert again.replay_buffer.event_replay_fraction == 0.25
+
+
 def test_collection_acts_as_predict_does():
     # learn()'s acting path skips predict()'s checks and copies: the same actions for the same observations
     model = small_model(env=make_vec_env(corridor_env, n_envs=4))
@@ -419,6 +440,11 @@ class NaNMeasurement(gym.Wrapper):
         (lambda: small_model(env=NaNMeasurement(corridor_env())).learn(10), "non-finite measurement"),
         (lambda: small_model(bootstrapped_target_weight=0.5, future_steps=(1, 3)), "sum of two offsets"),
         (lambda: small_model(bootstrapped_target_weight=1.5), "bootstrapped_target_weight must be in"),
+        (lambda: small_model(event_replay_fraction=-0.1), "event_replay_fraction must be in"),
+        (
+            lambda: small_model(replay_buffer_kwargs=dict(event_replay_fraction=0.5)),
+            "Pass event_replay_fraction to the algorithm itself",
+        ),
     ],
 )
 def test_bad_input_is_a_clear_value_error(make_model, message):

@@ -10,7 +10,14 @@ from stable_baselines3.common.buffers import DictReplayBuffer
 from stable_baselines3.common.type_aliases import TensorDict
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_dfp.common.contract import DEFAULT_FUTURE_STEPS, MEASUREMENTS_KEY, as_int, check_future_steps, check_measurement_space
+from sb3_dfp.common.contract import (
+    DEFAULT_FUTURE_STEPS,
+    MEASUREMENTS_KEY,
+    as_float,
+    as_int,
+    check_future_steps,
+    check_measurement_space,
+)
 
 # Rejection sampling rounds for ``min_horizon`` before giving up with an error
 _MAX_RESAMPLING_ROUNDS = 1000
@@ -54,6 +61,12 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
     :param later_steps: Offsets ``k``, each smaller than the largest future step: the observation at
         ``t + k`` is sampled too, with whether it is a step of the same episode (for bootstrapped
         targets); none by default
+    :param event_replay_fraction: The share of each batch drawn among the transitions whose targets
+        see a measurement change (a goal reached, a kill...), split evenly between the measurements
+        that changed in the stored data, the rest being drawn uniformly: a measurement that changed a
+        handful of times in the whole buffer is then learned from as often as one that changes all the
+        time. 0 is the paper's uniform replay. Meant for counters; a measurement that changes at every
+        step (a position, the health under a constant drain) makes its share uniform again
     """
 
     def __init__(
@@ -69,6 +82,7 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         min_horizon: int = 1,
         mask_after_termination: bool = False,
         later_steps: Sequence[int] = (),
+        event_replay_fraction: float = 0.0,
     ):
         check_measurement_space(observation_space)
         self.future_steps = check_future_steps(future_steps)
@@ -100,6 +114,13 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         # Episode ends further than this from a sampled row are reported this far: past every
         # offset and min_horizon, which is all the targets need
         self._window = max(self.future_steps[-1], self.min_horizon)
+        self.event_replay_fraction = as_float("event_replay_fraction", event_replay_fraction, low=0.0, high=1.0)
+        # For the event replay only: which measurements each row changes, and its step in its episode
+        # (how far back its episode's rows go)
+        n_event_rows = self.buffer_size if self.event_replay_fraction else 0
+        n_measurements = self.obs_shape[MEASUREMENTS_KEY][0]
+        self.measurement_changes = np.zeros((n_measurements, n_event_rows, self.n_envs), dtype=bool)
+        self.episode_steps = np.zeros((n_event_rows, self.n_envs), dtype=np.int32)
 
     def add(  # type: ignore[override]
         self,
@@ -123,6 +144,9 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
                 "Make the measurement function return finite values (clip them or replace NaN)."
             )
         row = self.pos
+        if self.event_replay_fraction:
+            self.measurement_changes[:, row] = (next_measurements != measurements).T
+            self.episode_steps[row] = self._episode_lengths
         super().add(obs, next_obs, action, reward, done, infos)
         self.rows_to_episode_end[row] = -1
         self._episode_lengths += 1
@@ -166,6 +190,9 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         if self.size() == 0:
             raise ValueError("Cannot sample from an empty replay buffer: collect transitions first (learning_starts > 0).")
         rows, env_indices = self._draw(batch_size)
+        n_events = round(self.event_replay_fraction * batch_size)
+        if n_events:
+            self._draw_before_events(rows[:n_events], env_indices[:n_events])
         episode_end, n_written = self._find_episode_end(rows, env_indices)
         # A sampled row always counts itself: only a longer min_horizon can reject it
         if self.min_horizon > 1:
@@ -190,6 +217,30 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
     def _draw(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         upper_bound = self.buffer_size if self.full else self.pos
         return np.random.randint(0, upper_bound, size=n), np.random.randint(0, self.n_envs, size=n)
+
+    def _draw_before_events(self, rows: np.ndarray, env_indices: np.ndarray) -> None:
+        """
+        Draw again, in place, rows whose targets see a measurement change: a measurement among those
+        that changed in the stored rows, one of its changes, then a row of the same episode at most
+        ``max(future_steps) - 1`` rows before it. Left as drawn when no measurement changed.
+        """
+        upper_bound = self.buffer_size if self.full else self.pos
+        # (flat row * n_envs + env indices; one contiguous array per measurement, for speed)
+        changes = [np.flatnonzero(stored) for stored in self.measurement_changes[:, :upper_bound]]
+        n_changes = np.array([len(flat_rows) for flat_rows in changes])
+        changed = np.flatnonzero(n_changes)
+        if not len(changed):
+            return
+        n = len(rows)
+        measurement = changed[np.random.randint(len(changed), size=n)]
+        first_change = np.cumsum(n_changes) - n_changes
+        change = np.concatenate(changes)[first_change[measurement] + np.random.randint(n_changes[measurement])]
+        change_rows, env_indices[:] = np.divmod(change, self.n_envs)
+        # A change's targets start up to max(future_steps) - 1 rows before it, within its episode
+        # and within what is still stored (when full, the oldest row is at self.pos)
+        stored_before = (change_rows - self.pos) % self.buffer_size if self.full else change_rows
+        reach = np.minimum(np.minimum(self.episode_steps[change_rows, env_indices], stored_before), self.future_steps[-1] - 1)
+        rows[:] = (change_rows - np.random.randint(reach + 1)) % self.buffer_size
 
     def _find_episode_end(self, rows: np.ndarray, env_indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """

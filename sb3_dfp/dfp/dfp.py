@@ -113,6 +113,10 @@ class DFP(OffPolicyAlgorithm):
         over ``j`` steps of the greedy action at ``t + i`` (when ``t + i`` is within the episode): after
         the first ``i`` steps the targets follow the policy being learned instead of the exploring one
         that collected the data. 0 is the paper's Monte Carlo targets; the other offsets keep theirs
+    :param event_replay_fraction: The share of each batch drawn among the transitions whose targets
+        see a measurement change, split evenly between the measurements that changed in the buffer
+        (see ``MultiHorizonReplayBuffer``): a goal reached a few times in the whole buffer is learned
+        from as often as a common one. 0 is the paper's uniform replay
     :param replay_buffer_class: Replay buffer class to use (a ``MultiHorizonReplayBuffer``)
     :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation
         (for instance ``mask_after_termination=True`` for the DFP paper's targets)
@@ -139,7 +143,12 @@ class DFP(OffPolicyAlgorithm):
         "measurement_scales",
         "measurement_input_scales",
     )
-    owned_replay_buffer_kwargs: ClassVar[tuple[str, ...]] = ("future_steps", "min_horizon", "later_steps")
+    owned_replay_buffer_kwargs: ClassVar[tuple[str, ...]] = (
+        "future_steps",
+        "min_horizon",
+        "later_steps",
+        "event_replay_fraction",
+    )
     # Whether the policy is an ensemble: DFP and EnsembleDFP refuse each other's policies (and files)
     ensemble: ClassVar[bool] = False
     # Hyperparameters that fix the network's shape: load() checks them against the saved model
@@ -171,6 +180,7 @@ class DFP(OffPolicyAlgorithm):
         exploration_final_eps: float = 0.15,
         exploration_duration: int = 1,
         bootstrapped_target_weight: float = 0.0,
+        event_replay_fraction: float = 0.0,
         replay_buffer_class: type[MultiHorizonReplayBuffer] | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
@@ -231,6 +241,7 @@ class DFP(OffPolicyAlgorithm):
         self.exploration_fraction = exploration_fraction
         self.exploration_duration = exploration_duration
         self.bootstrapped_target_weight = bootstrapped_target_weight
+        self.event_replay_fraction = event_replay_fraction
         # "epsilon" for the epsilon-greedy exploration
         self.exploration_rate = 0.0
         # Per env: the random action being held and for how many more steps (exploration_duration > 1)
@@ -296,6 +307,7 @@ class DFP(OffPolicyAlgorithm):
             "exploration_initial_eps",
             "exploration_final_eps",
             "bootstrapped_target_weight",
+            "event_replay_fraction",
         ):
             setattr(self, name, as_float(name, getattr(self, name), low=0.0, high=1.0))
         self._bootstrap_splits = bootstrap_splits(self.future_steps) if self.bootstrapped_target_weight > 0 else ()
@@ -315,7 +327,12 @@ class DFP(OffPolicyAlgorithm):
 
     def _owned_replay_buffer_kwargs(self) -> dict[str, Any]:
         later_steps = sorted({self.future_steps[first] for _, first, _ in self._bootstrap_splits})
-        return dict(future_steps=self.future_steps, min_horizon=self.min_horizon, later_steps=later_steps)
+        return dict(
+            future_steps=self.future_steps,
+            min_horizon=self.min_horizon,
+            later_steps=later_steps,
+            event_replay_fraction=self.event_replay_fraction,
+        )
 
     def _setup_model(self) -> None:
         self._check_hyperparameters()
@@ -424,6 +441,15 @@ class DFP(OffPolicyAlgorithm):
         # Which later observations to sample is the model's choice (bootstrapped targets), not the data's;
         # buffers saved before later_steps existed have none
         self.replay_buffer.later_steps = tuple(self._owned_replay_buffer_kwargs()["later_steps"])
+        # So is the event replay, but it needs the measurement changes of every stored row
+        stored_changes = getattr(self.replay_buffer, "measurement_changes", np.zeros((0, 0)))
+        if self.event_replay_fraction and stored_changes.shape[1] != self.replay_buffer.buffer_size:
+            raise ValueError(
+                f"event_replay_fraction={self.event_replay_fraction} needs a replay buffer that recorded its measurement "
+                "changes, and this one was collected with event_replay_fraction=0: collect a new one, or load it into "
+                "a model with event_replay_fraction=0."
+            )
+        self.replay_buffer.event_replay_fraction = self.event_replay_fraction
         if truncate_last_traj:
             self.replay_buffer.truncate_last_trajectory()
 
