@@ -225,6 +225,40 @@ def test_event_replay_draws_the_rows_before_a_rare_change():
     assert 0.22 < shares[0.5] < 0.28
 
 
+def test_change_index_holds_the_stored_changes_oldest_first():
+    """The rings the event replay draws from, checked against the changes written, as rows are overwritten."""
+    rng = np.random.default_rng(0)
+    n_rows, n_envs = 7, 3
+    buffer = MultiHorizonReplayBuffer(
+        n_rows * n_envs, make_space(), spaces.Discrete(2), device="cpu", n_envs=n_envs, event_replay_fraction=0.5
+    )
+    written = []  # per step, which (measurement, env) changed
+    goal = np.ones((n_envs, N_MEASUREMENTS))
+    for step in range(30):
+        measurements = rng.integers(0, 2, size=(n_envs, N_MEASUREMENTS)).astype(float)
+        next_measurements = measurements + rng.integers(0, 2, size=(n_envs, N_MEASUREMENTS))
+        written.append(next_measurements != measurements)
+        observation = np.zeros((n_envs, 1))
+        buffer.add(
+            {"measurements": measurements, "goal": goal, "observation": observation},
+            {"measurements": next_measurements, "goal": goal, "observation": observation},
+            np.zeros((n_envs, 1)),
+            np.zeros(n_envs),
+            np.zeros(n_envs, dtype=np.float32),
+            [{}] * n_envs,
+        )
+        first_stored = max(0, step + 1 - n_rows)
+        for measurement in range(N_MEASUREMENTS):
+            expected = [
+                (stored_step % n_rows) * n_envs + env
+                for stored_step in range(first_stored, step + 1)
+                for env in np.flatnonzero(written[stored_step][:, measurement])
+            ]
+            count = buffer.change_counts[measurement]
+            ring = np.arange(buffer.change_starts[measurement], buffer.change_starts[measurement] + count)
+            assert buffer.change_positions[measurement, ring % (n_rows * n_envs)].tolist() == expected
+
+
 def test_event_replay_fraction_is_checked():
     with pytest.raises(ValueError, match="event_replay_fraction"):
         MultiHorizonReplayBuffer(8, make_space(), spaces.Discrete(2), event_replay_fraction=1.5)

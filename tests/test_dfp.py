@@ -222,15 +222,27 @@ def test_event_replay_is_the_models_choice_and_needs_recorded_changes(tmp_path):
     plain = small_model()
     plain.learn(200)
     plain.save_replay_buffer(tmp_path / "without_changes")
-    with pytest.raises(ValueError, match="collected with event_replay_fraction=0"):
+    with pytest.raises(ValueError, match="this one has no records"):
         small_model(event_replay_fraction=0.5).load_replay_buffer(tmp_path / "without_changes")
     uniform = small_model()
     uniform.load_replay_buffer(tmp_path / "with_changes")
     assert uniform.replay_buffer.event_replay_fraction == 0.0
+    # Sampled uniformly, it still records the changes of its new rows, for a later model that replays them
+    uniform.learn(200, reset_num_timesteps=False)
+    assert uniform.replay_buffer.measurement_changes[:, 200:400].any()
     again = small_model(event_replay_fraction=0.25)
     again.load_replay_buffer(tmp_path / "with_changes")
     again.learn(100, reset_num_timesteps=False)
     assert again.replay_buffer.event_replay_fraction == 0.25
+    # A buffer saved before the change index keeps no records: refused for the event replay, fine without it
+    del model.replay_buffer.change_positions
+    model.save_replay_buffer(tmp_path / "before_the_index")
+    with pytest.raises(ValueError, match="this one has no records"):
+        small_model(event_replay_fraction=0.5).load_replay_buffer(tmp_path / "before_the_index")
+    older = small_model()
+    older.load_replay_buffer(tmp_path / "before_the_index")
+    older.learn(100, reset_num_timesteps=False)
+    assert not older.replay_buffer.records_changes
 
 
 def test_collection_acts_as_predict_does():

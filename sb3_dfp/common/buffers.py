@@ -66,7 +66,9 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         that changed in the stored data, the rest being drawn uniformly: a measurement that changed a
         handful of times in the whole buffer is then learned from as often as one that changes all the
         time. 0 is the paper's uniform replay. Meant for counters; a measurement that changes at every
-        step (a position, the health under a constant drain) makes its share uniform again
+        step (a position, the health under a constant drain) makes its share uniform again. A buffer
+        built with a fraction > 0 records the changes of every row it stores, whatever fraction it is
+        sampled with later
     """
 
     def __init__(
@@ -115,12 +117,29 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         # offset and min_horizon, which is all the targets need
         self._window = max(self.future_steps[-1], self.min_horizon)
         self.event_replay_fraction = as_float("event_replay_fraction", event_replay_fraction, low=0.0, high=1.0)
-        # For the event replay only: which measurements each row changes, and its step in its episode
-        # (how far back its episode's rows go)
-        n_event_rows = self.buffer_size if self.event_replay_fraction else 0
+        self.reset_change_records(record=self.event_replay_fraction > 0)
+
+    def reset_change_records(self, record: bool) -> None:
+        """
+        Forget the recorded measurement changes, then record those of the rows added from now on iff
+        ``record`` (what the event replay draws from; a buffer built with ``event_replay_fraction > 0``
+        records them, whatever fraction it is sampled with later).
+        """
+        n_rows = self.buffer_size if record else 0
         n_measurements = self.obs_shape[MEASUREMENTS_KEY][0]
-        self.measurement_changes = np.zeros((n_measurements, n_event_rows, self.n_envs), dtype=bool)
-        self.episode_steps = np.zeros((n_event_rows, self.n_envs), dtype=np.int32)
+        # Per row: which measurements it changes, and its step in its episode (how far back its episode goes)
+        self.measurement_changes = np.zeros((n_measurements, n_rows, self.n_envs), dtype=bool)
+        self.episode_steps = np.zeros((n_rows, self.n_envs), dtype=np.int32)
+        # Per measurement, the flat positions (row * n_envs + env) of the stored rows that change it,
+        # oldest first, in a ring: rows are overwritten oldest first, so their changes leave from the
+        # front, and sampling draws from the ring instead of searching the whole buffer
+        self.change_positions = np.zeros((n_measurements, n_rows * self.n_envs), dtype=np.int64)
+        self.change_starts = np.zeros(n_measurements, dtype=np.int64)
+        self.change_counts = np.zeros(n_measurements, dtype=np.int64)
+
+    @property
+    def records_changes(self) -> bool:
+        return len(self.episode_steps) > 0
 
     def add(  # type: ignore[override]
         self,
@@ -144,14 +163,33 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
                 "Make the measurement function return finite values (clip them or replace NaN)."
             )
         row = self.pos
-        if self.event_replay_fraction:
-            self.measurement_changes[:, row] = (next_measurements != measurements).T
-            self.episode_steps[row] = self._episode_lengths
+        if self.records_changes:
+            self._record_changes(row, (next_measurements != measurements).T)
         super().add(obs, next_obs, action, reward, done, infos)
         self.rows_to_episode_end[row] = -1
         self._episode_lengths += 1
         if done.any():
             self._end_episodes(row, np.flatnonzero(done))
+
+    def _record_changes(self, row: int, changed: np.ndarray) -> None:
+        """Record which measurements (rows of ``changed``) the transitions written at ``row`` change, per env."""
+        capacity = self.change_positions.shape[1]
+        if self.full and self.measurement_changes[:, row].any():
+            overwritten = self.measurement_changes[:, row].sum(axis=1)
+            self.change_starts = (self.change_starts + overwritten) % capacity
+            self.change_counts -= overwritten
+        self.measurement_changes[:, row] = changed
+        self.episode_steps[row] = self._episode_lengths
+        # (counters change at few steps)
+        if not changed.any():
+            return
+        measurements, env_indices = np.nonzero(changed)
+        added = changed.sum(axis=1)
+        # (the rank of each change among its measurement's, to append them after its last one)
+        rank = np.arange(len(measurements)) - (np.cumsum(added) - added)[measurements]
+        ends = self.change_starts[measurements] + self.change_counts[measurements]
+        self.change_positions[measurements, (ends + rank) % capacity] = row * self.n_envs + env_indices
+        self.change_counts += added
 
     def _end_episodes(self, last_row: int, env_indices: np.ndarray) -> None:
         """Record that the episodes of ``env_indices`` end at ``last_row``, for each of their stored rows."""
@@ -224,17 +262,12 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         that changed in the stored rows, one of its changes, then a row of the same episode at most
         ``max(future_steps) - 1`` rows before it. Left as drawn when no measurement changed.
         """
-        upper_bound = self.buffer_size if self.full else self.pos
-        # (flat row * n_envs + env indices; one contiguous array per measurement, for speed)
-        changes = [np.flatnonzero(stored) for stored in self.measurement_changes[:, :upper_bound]]
-        n_changes = np.array([len(flat_rows) for flat_rows in changes])
-        changed = np.flatnonzero(n_changes)
+        changed = np.flatnonzero(self.change_counts)
         if not len(changed):
             return
-        n = len(rows)
-        measurement = changed[np.random.randint(len(changed), size=n)]
-        first_change = np.cumsum(n_changes) - n_changes
-        change = np.concatenate(changes)[first_change[measurement] + np.random.randint(n_changes[measurement])]
+        measurement = changed[np.random.randint(len(changed), size=len(rows))]
+        nth_change = self.change_starts[measurement] + np.random.randint(self.change_counts[measurement])
+        change = self.change_positions[measurement, nth_change % self.change_positions.shape[1]]
         change_rows, env_indices[:] = np.divmod(change, self.n_envs)
         # A change's targets start up to max(future_steps) - 1 rows before it, within its episode
         # and within what is still stored (when full, the oldest row is at self.pos)

@@ -441,13 +441,15 @@ class DFP(OffPolicyAlgorithm):
         # Which later observations to sample is the model's choice (bootstrapped targets), not the data's;
         # buffers saved before later_steps existed have none
         self.replay_buffer.later_steps = tuple(self._owned_replay_buffer_kwargs()["later_steps"])
-        # So is the event replay, but it needs the measurement changes of every stored row
-        stored_changes = getattr(self.replay_buffer, "measurement_changes", np.zeros((0, 0)))
-        if self.event_replay_fraction and stored_changes.shape[1] != self.replay_buffer.buffer_size:
+        # So is the event replay, but it needs the measurement changes of every stored row. Buffers
+        # saved before the change index (sb3-dfp 0.1.0) may have stopped recording them: they keep none
+        if not hasattr(self.replay_buffer, "change_positions"):
+            self.replay_buffer.reset_change_records(record=False)
+        if self.event_replay_fraction and not self.replay_buffer.records_changes:
             raise ValueError(
                 f"event_replay_fraction={self.event_replay_fraction} needs a replay buffer that recorded its measurement "
-                "changes, and this one was collected with event_replay_fraction=0: collect a new one, or load it into "
-                "a model with event_replay_fraction=0."
+                "changes, and this one has no records (collected with event_replay_fraction=0, or saved by an older "
+                "sb3-dfp): collect a new one, or load it into a model with event_replay_fraction=0."
             )
         self.replay_buffer.event_replay_fraction = self.event_replay_fraction
         if truncate_last_traj:
