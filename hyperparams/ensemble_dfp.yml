@@ -77,11 +77,11 @@ MiniGridDFP-Medium-v0:
 # half of the episodes acting for their goal (they go back to what the members have learned),
 # and a quarter of each batch among the rows before a blue visit (event replay: green and blue
 # share half of the batch), so that a few visits are learned from before the next ones.
-# Seeds 1-5: without the event replay blue was reached 0-12 times per seed and the greedy policy
-# asked for blue got it once per episode in none; with it, 13-135 times and in 4 of 5
-# (docs/ensemble_dfp.md, rare-event replay).
+# Seeds 1-5 at 100k steps: without the event replay blue was reached 0-12 times per seed and the
+# greedy policy asked for blue got it once per episode in none; with it, 13-135 times and in 4 of 5.
+# The budget is the issue's largest, 200k: 36-283 times and in 5 of 5 (docs/ensemble_dfp.md).
 MiniGridDFP-Large-v0:
-  n_timesteps: !!float 1e5
+  n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
   measurement_scales: [5.0, 5.0]
   measurement_input_scales: [5.0, 5.0]
