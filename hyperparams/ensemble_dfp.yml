@@ -55,7 +55,9 @@ MiniGridDFP-Small-v0:
 
 # DFP's goal-following entry (hyperparams/dfp.yml), and half of the episodes acting for their goal:
 # with the thesis' purely exploring training, the greedy policy follows no single goal (seeds 0
-# and 1: 0.2 and 13.3 green asked for green; docs/ensemble_dfp.md, the thesis' multi-task test)
+# and 1: 0.2 and 13.3 green asked for green; docs/ensemble_dfp.md, the thesis' multi-task test);
+# with three quarters, [1, 0] collects more green (93% of the fixed-goal model's, against 80%)
+# but seeds 0-4 meet the goal-following criteria 5, 3, 4 and 4 times of 5 (against 5 of 5 each)
 MiniGridDFP-Medium-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
