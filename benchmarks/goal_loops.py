@@ -1,0 +1,66 @@
+"""
+Where a goal-agnostic model on a MiniGrid map stops reaching goals: its greedy episodes asked for
+one goal (the test env of ``minigrid_maps.py``, seed 10000), and, per episode, the step of its
+last goal and what the agent does after it. A tail of more than 20 steps with no goal is a stall;
+the actions and the few (cell, heading) states it repeats tell a greedy self-loop (turning on the
+spot, or left and right in turn) from a slow walk::
+
+    python benchmarks/goal_loops.py benchmark_logs/medium/ensemble_dfp/seed_4/model.zip --goal 1 -1
+"""
+
+import argparse
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+from benchmark_utils import load_entry, make_env
+from minigrid.core.actions import Actions
+
+from sb3_dfp import DFP, EnsembleDFP
+from sb3_dfp.common.contract import MEASUREMENTS_KEY
+
+ALGOS = {"dfp": DFP, "ensemble_dfp": EnsembleDFP}
+STALL_STEPS = 20
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("model", type=Path)
+    parser.add_argument("--algo", choices=list(ALGOS), default="ensemble_dfp")
+    parser.add_argument("--env", default="MiniGridDFP-Medium-v0")
+    parser.add_argument("--goal", type=float, nargs="+", required=True)
+    parser.add_argument("--episodes", type=int, default=20)
+    args = parser.parse_args()
+
+    model = ALGOS[args.algo].load(args.model)
+    env = make_env(load_entry(args.algo, args.env, None), args.env, seed=10_000, goal=args.goal, goal_space=None)
+    observation = env.reset()
+    totals, stalls = [], 0
+    for episode in range(args.episodes):
+        states, actions, last_goal, done = [], [], 0, False
+        while not done:
+            agent = env.envs[0].unwrapped
+            states.append((tuple(agent.agent_pos), agent.agent_dir))
+            measurements = observation[MEASUREMENTS_KEY][0].copy()
+            action, _ = model.predict(observation, deterministic=True)
+            actions.append(Actions(int(action[0])).name)
+            observation, _, dones, infos = env.step(action)
+            done = bool(dones[0])
+            # At the episode's end the observation is the next episode's first
+            if not done and not np.array_equal(observation[MEASUREMENTS_KEY][0], measurements):
+                last_goal = len(actions)
+        goals = infos[0]["goals_reached"]
+        totals.append(goals)
+        tail_states, tail_actions = states[last_goal:], actions[last_goal:]
+        if len(tail_actions) > STALL_STEPS:
+            stalls += 1
+            print(
+                f"episode {episode}: goals {goals.tolist()}, none after step {last_goal}, then "
+                f"{len(set(tail_states))} (cell, heading) states in {len(tail_actions)} steps, "
+                f"actions {Counter(tail_actions).most_common(3)}"
+            )
+    print(f"goals per episode {np.mean(totals, axis=0).round(2).tolist()}; episodes with a stall: {stalls} of {args.episodes}")
+
+
+if __name__ == "__main__":
+    main()
