@@ -64,6 +64,11 @@ def make_env(
     )
 
 
+def goal_test_env(entry: dict[str, Any], env_id: str, goal: list[float]) -> VecEnv:
+    """The greedy test episodes' env: ``goal`` fixed, one seed for every model, so models compare on the same starts."""
+    return make_env(entry, env_id, seed=10_000, goal=goal, goal_space=None)
+
+
 def monitored_env_steps(env: VecEnv) -> int:
     """Env steps taken so far by all of ``env``'s envs, as their Monitors count them (several per timestep with a repeat)."""
     return int(sum(env.get_attr("total_steps")))

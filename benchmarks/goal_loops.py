@@ -1,6 +1,6 @@
 """
 Where a goal-agnostic model on a MiniGrid map stops reaching goals: its greedy episodes asked for
-one goal (the test env of ``minigrid_maps.py``, seed 10000), and, per episode, the step of its
+one goal (the test episodes of ``minigrid_maps.py``), and, per episode, the step of its
 last goal and what the agent does after it. A tail of more than 20 steps with no goal is a stall;
 the actions and the few (cell, heading) states it repeats tell a greedy self-loop (turning on the
 spot, or left and right in turn) from a slow walk::
@@ -13,27 +13,28 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
-from benchmark_utils import load_entry, make_env
+from benchmark_utils import goal_test_env, load_entry
 from minigrid.core.actions import Actions
 
-from sb3_dfp import DFP, EnsembleDFP
 from sb3_dfp.common.contract import MEASUREMENTS_KEY
+from sb3_dfp.visualize import load_model
+from sb3_dfp.zoo import ALGORITHMS
 
-ALGOS = {"dfp": DFP, "ensemble_dfp": EnsembleDFP}
 STALL_STEPS = 20
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("model", type=Path)
-    parser.add_argument("--algo", choices=list(ALGOS), default="ensemble_dfp")
+    parser.add_argument("model", type=Path, help="a saved DFP or EnsembleDFP model (.zip)")
     parser.add_argument("--env", default="MiniGridDFP-Medium-v0")
     parser.add_argument("--goal", type=float, nargs="+", required=True)
     parser.add_argument("--episodes", type=int, default=20)
     args = parser.parse_args()
 
-    model = ALGOS[args.algo].load(args.model)
-    env = make_env(load_entry(args.algo, args.env, None), args.env, seed=10_000, goal=args.goal, goal_space=None)
+    model = load_model(args.model)
+    # The entry of the model's own algorithm makes its env (wrapper and env kwargs)
+    algo = next(name for name, algorithm in ALGORITHMS.items() if type(model) is algorithm)
+    env = goal_test_env(load_entry(algo, args.env, None), args.env, args.goal)
     observation = env.reset()
     totals, stalls = [], 0
     for episode in range(args.episodes):

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, recorded_overrides, report
+from benchmark_utils import add_run_arguments, goal_test_env, load_entry, make_env, make_model, recorded_overrides, report
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -69,7 +69,7 @@ def goals_per_episode(
     model: BaseAlgorithm, entry: dict[str, Any], env_id: str, goal: list[float], n_episodes: int
 ) -> list[float]:
     """Mean green and blue goals per episode of the greedy policy asked for ``goal``."""
-    env = make_env(entry, env_id, seed=10_000, goal=goal, goal_space=None)
+    env = goal_test_env(entry, env_id, goal)
     totals = []
 
     def record(local_vars: dict[str, Any], global_vars: dict[str, Any]) -> None:

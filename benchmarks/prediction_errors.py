@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import torch as th
 import yaml
-from benchmark_utils import load_entry, make_env, report
+from benchmark_utils import goal_test_env, load_entry, report
 
 from sb3_dfp import DFP
 
@@ -83,7 +83,7 @@ def episode_statistics(episode: dict[str, np.ndarray], model: DFP, goal: np.ndar
 
 
 def goal_statistics(model: DFP, entry: dict[str, Any], goal: list[float], n_episodes: int) -> dict[str, Any]:
-    env = make_env(entry, ENV_ID, seed=10_000, goal=goal, goal_space=None)
+    env = goal_test_env(entry, ENV_ID, goal)
     episodes = [greedy_episode(model, env) for _ in range(n_episodes)]
     statistics = [episode_statistics(episode, model, np.asarray(goal)) for episode in episodes]
     goals_reached = np.mean([episode["measurements"][-1] for episode in episodes], axis=0)
