@@ -5,7 +5,8 @@ issue's targets checked per seed::
 
     python benchmarks/goal_following_table.py docs/results/goal_following.jsonl
 
-(the fixed-goal models of every file given are averaged into the reference; a line in two files counts once).
+(the fixed-goal models of every file given are averaged into the reference; a line in two files counts once;
+``--trained-weights`` reads the same runs' trained weights where a model has weight averaging).
 
 Targets, per seed: for [1, 0] and [0, 1] the asked colour at least 4x the other; for [1, -1] green
 at least 80% of what [1, 0] collects, with blue <= 0.5 per episode; [1, 1] at least as many goals
@@ -83,13 +84,23 @@ def table(results: list[dict[str, Any]]) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("results", type=Path, nargs="+", help="JSON lines of minigrid_maps.py medium (one file or more)")
+    parser.add_argument(
+        "--trained-weights",
+        action="store_true",
+        help="the models with weight averaging tested with their trained weights acting (the same runs without the average)",
+    )
     args = parser.parse_args()
     lines = {}
     for path in args.results:
         with open(path) as file:
             # (a result in two of the files counts once)
             lines.update({line.strip(): None for line in file if line.strip()})
-    print(table([json.loads(line) for line in lines]))
+    results = [json.loads(line) for line in lines]
+    if args.trained_weights:
+        results = [
+            {**result, "test_goals": result.get("test_goals_trained_weights", result["test_goals"])} for result in results
+        ]
+    print(table(results))
 
 
 if __name__ == "__main__":

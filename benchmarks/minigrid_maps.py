@@ -10,6 +10,9 @@ The thesis' MiniGrid experiments with the shipped hyperparameters (``hyperparams
 - ``large``: whether training ever reaches the blue goal (the hard-exploration test), and the
   green and blue goals per episode of the greedy policy at the end.
 
+A model with weight averaging (``weight_averaging_tau`` < 1) is also tested with its trained
+weights acting (``test_goals_trained_weights``): the same run, with and without the average.
+
 Each run prints one JSON line per seed and algorithm, and appends it to ``--out``::
 
     python benchmarks/minigrid_maps.py large --algo dfp ensemble_dfp --seeds 0 1 2 3 4 --out docs/results/minigrid_large.jsonl
@@ -115,10 +118,19 @@ def run(map_name: str, algo: str, seed: int, args: argparse.Namespace) -> dict[s
         result["training_goals"] = goals_log.goals_reached.tolist()
         result["first_blue_step"] = goals_log.first_blue_step
         result["blue_episodes"] = goals_log.blue_episodes
-        result["test_goals"] = {
-            str(goal): goals_per_episode(model, entry, env_id, goal, args.eval_episodes) for goal in TEST_GOALS[map_name]
-        }
+        result["test_goals"] = test_goals(model, entry, env_id, TEST_GOALS[map_name], args.eval_episodes)
+        if getattr(model, "averaged_policy", None) is not None:
+            # The same run's trained weights acting, side by side with their average
+            trained = type(model).load(log_path / "model", weight_averaging_tau=1.0)
+            result["test_goals_trained_weights"] = test_goals(trained, entry, env_id, TEST_GOALS[map_name], args.eval_episodes)
     return result
+
+
+def test_goals(
+    model: BaseAlgorithm, entry: dict[str, Any], env_id: str, goals: list[list[float]], n_episodes: int
+) -> dict[str, list[float]]:
+    """``goals_per_episode`` for each goal, keyed by the goal's text."""
+    return {str(goal): goals_per_episode(model, entry, env_id, goal, n_episodes) for goal in goals}
 
 
 def main() -> None:

@@ -6,8 +6,9 @@ same loop (no gradient step: the ceiling), and the time to sample a batch from t
 MultiHorizonReplayBuffer against SB3's DictReplayBuffer (and with ``event_replay_fraction=0.5``).
 DFP also runs as shipped (its MountainCar entry: wider layers, batch 256, an action every 4 env
 steps and 16 gradient steps per 16 actions, so 4 per 16 env steps), against the zoo's DQN whose
-shipped entry is the matched settings, and with bootstrapped targets (an extra forward pass over
-the later observations of every sampled transition).
+shipped entry is the matched settings, with bootstrapped targets (an extra forward pass over
+the later observations of every sampled transition), and with weight averaging (a moving average
+of the weights after every gradient step).
 
 The algorithms run alternately, ``--repeats`` rounds each, in this one process, so that they share
 the machine's load; the ratio of the medians is the figure to report.
@@ -144,6 +145,7 @@ def main() -> None:
         "DFP (DQN-sized network)": lambda seed: make_dfp(seed, DFP_SMALL_NET),
         "DFP (shipped entry)": shipped_dfp,
         "DFP, bootstrapped targets": lambda seed: make_dfp(seed, bootstrapped_target_weight=1.0),
+        "DFP, weight averaging": lambda seed: make_dfp(seed, weight_averaging_tau=0.001),
         "EnsembleDFP (thesis network)": lambda seed: make_dfp(seed, algorithm=EnsembleDFP),
         "EnsembleDFP (DQN-sized)": lambda seed: make_dfp(seed, DFP_SMALL_NET, algorithm=EnsembleDFP),
         "QR-DQN (zoo's DQN settings)": lambda seed: make_dqn(seed, QRDQN),
@@ -162,7 +164,11 @@ def main() -> None:
     print(f"\n{'algorithm':<30} {'steps/s (median)':>17} {'x DQN':>7} {'x DFP':>7}")
     for name, median in medians.items():
         dfp_name = "DFP (DQN-sized network)" if "DQN-sized" in name else "DFP (thesis network)"
-        versus_dfp = f"{median / medians[dfp_name]:>7.2f}" if name.startswith(("EnsembleDFP", "DFP, bootstrapped")) else ""
+        versus_dfp = (
+            f"{median / medians[dfp_name]:>7.2f}"
+            if name.startswith(("EnsembleDFP", "DFP, bootstrapped", "DFP, weight averaging"))
+            else ""
+        )
         if name.startswith("DFP collection only"):
             versus_dfp = f"{median / medians['DQN collection only']:>7.2f} x DQN's collection"
         print(f"{name:<30} {median:>17.0f} {median / baseline:>7.2f} {versus_dfp}")

@@ -73,6 +73,10 @@ MiniGridDFP-Medium-v0:
   temporal_coefficients: 'uniform'
   exploration_final_eps: 0.05
   policy_kwargs: "dict(goal_direction_input=True)"
+  # The greedy policy acts with a moving average of the weights: read off the last weights, it
+  # looped on one goal or another in 1-2 seeds of 5 (turning on the spot); with the average every
+  # goal-following criterion held in >= 4 of 5 seeds on seeds 0-4 and 10-14 (docs/dfp.md)
+  weight_averaging_tau: 0.001
   # Goal-agnostic training: any goal works at test time. The goals' directions cover those of
   # [-1, 1]^2 evenly: drawn per weight, goals near the axes ([1, 0]) were half as many as near the
   # diagonals, and [1, 0] took blue on the way in 3 of 10 seeds

@@ -198,6 +198,16 @@ def test_goal_following_benchmark_and_table(tmp_path):
     assert "of 1 seeds" in table and "target >= 90%" in table
     fixed_green = fixed["test_goals"]["[1.0, 0.0]"][0]
     assert f"against fixed-goal {fixed_green:.2f}" in table
+    # With weight averaging, the same run's trained weights are tested too: training is unchanged by it
+    averaging = ("--hyperparams", "{weight_averaging_tau: 0.01}")
+    run_script("minigrid_maps.py", "medium", *arguments, *averaging, "--out", "averaged.jsonl", folder=tmp_path)
+    (averaged,) = read_results(tmp_path / "averaged.jsonl")
+    assert averaged["test_goals_trained_weights"] == sampled["test_goals"]
+    table = run_script("goal_following_table.py", "averaged.jsonl", "fixed.jsonl", "--trained-weights", folder=tmp_path)
+    green, blue = sampled["test_goals"]["[0.0, 1.0]"]
+    assert (
+        f"| sampled goals | 0 | {sampled['test_goals']['[1.0, 0.0]'][0]:.2f}" in table and f"{green:.2f} / {blue:.2f}" in table
+    )
 
 
 @pytest.mark.slow

@@ -245,6 +245,48 @@ def test_event_replay_is_the_models_choice_and_needs_recorded_changes(tmp_path):
     assert not older.replay_buffer.records_changes
 
 
+def test_weight_averaging_acts_with_the_moving_average_of_the_trained_weights(tmp_path):
+    # (a large learning rate, so that one step moves the weights far beyond the float tolerance)
+    model = small_model(weight_averaging_tau=0.25, learning_starts=0, train_freq=1, learning_rate=0.05)
+    # Before any gradient step the trained weights act
+    assert model.acting_policy is model.policy
+    model.learn(1)
+    first = [parameter.detach().clone() for parameter in model.policy.parameters()]
+    model.learn(1, reset_num_timesteps=False)
+    # The first update copies the trained weights; each later one moves a quarter of the way to them
+    for start, new, averaged in zip(first, model.policy.parameters(), model.acting_policy.parameters(), strict=True):
+        th.testing.assert_close(averaged, 0.75 * start + 0.25 * new.detach())
+    assert not all(th.allclose(start, new) for start, new in zip(first, model.policy.parameters(), strict=True))
+    assert model.acting_policy is not model.policy
+    # predict() and predict_future() use the average, collecting the trained weights
+    obs = random_observations(16)
+    averaged_obs, _ = model.acting_policy.obs_to_tensor(obs)
+    with th.no_grad():
+        averaged_predictions = model.acting_policy(averaged_obs) * model.policy.scales
+    np.testing.assert_allclose(model.predict_future(obs), averaged_predictions.numpy(), rtol=1e-6)
+    assert not np.allclose(model.predict_future(obs), model._in_measurement_units(obs, model.policy))
+    model.exploration_rate = 0.0
+    model._last_obs = {key: np.asarray(value) for key, value in obs.items()}
+    model.num_timesteps = model.learning_starts
+    with th.no_grad():
+        trained_actions = model.policy._predict(model.policy.obs_to_tensor(obs)[0]).numpy()
+    np.testing.assert_array_equal(model._sample_action(0, n_envs=16)[0], trained_actions)
+    # Saved and loaded with the average; loaded without it, the trained weights act
+    model.save(tmp_path / "averaged")
+    loaded = DFP.load(tmp_path / "averaged")
+    np.testing.assert_array_equal(loaded.predict_future(obs), model.predict_future(obs))
+    plain = DFP.load(tmp_path / "averaged", weight_averaging_tau=1.0)
+    assert plain.averaged_policy is None
+    np.testing.assert_array_equal(plain.predict_future(obs), model._in_measurement_units(obs, model.policy))
+    # A model saved without the average starts one from its loaded weights
+    plain.save(tmp_path / "plain")
+    restarted = DFP.load(tmp_path / "plain", env=corridor_env(), weight_averaging_tau=0.5)
+    assert restarted.acting_policy is restarted.policy
+    restarted.learn(restarted.train_freq.frequency, reset_num_timesteps=False)
+    for trained_parameter, averaged in zip(restarted.policy.parameters(), restarted.acting_policy.parameters(), strict=True):
+        th.testing.assert_close(averaged, trained_parameter.detach())
+
+
 def test_collection_acts_as_predict_does():
     # learn()'s acting path skips predict()'s checks and copies: the same actions for the same observations
     model = small_model(env=make_vec_env(corridor_env, n_envs=4))
@@ -453,6 +495,7 @@ class NaNMeasurement(gym.Wrapper):
         (lambda: small_model(bootstrapped_target_weight=0.5, future_steps=(1, 3)), "sum of two offsets"),
         (lambda: small_model(bootstrapped_target_weight=1.5), "bootstrapped_target_weight must be in"),
         (lambda: small_model(event_replay_fraction=-0.1), "event_replay_fraction must be in"),
+        (lambda: small_model(weight_averaging_tau=0.0), r"weight_averaging_tau \(1 for no averaging\) must be in"),
         (
             lambda: small_model(replay_buffer_kwargs=dict(event_replay_fraction=0.5)),
             "Pass event_replay_fraction to the algorithm itself",

@@ -11,9 +11,10 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule, TensorDict
 from stable_baselines3.common.utils import FloatSchedule, LinearSchedule, obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
+from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
 from sb3_dfp.common.buffers import MultiHorizonReplayBuffer, MultiHorizonReplayBufferSamples
 from sb3_dfp.common.contract import (
@@ -117,6 +118,13 @@ class DFP(OffPolicyAlgorithm):
         see a measurement change, split evenly between the measurements that changed in the buffer
         (see ``MultiHorizonReplayBuffer``): a goal reached a few times in the whole buffer is learned
         from as often as a common one. 0 is the paper's uniform replay
+    :param weight_averaging_tau: The soft update coefficient of the acting weights: after every
+        gradient step they move this fraction of the way to the trained weights (an exponential moving
+        average; Nikishin et al., 2018, https://arxiv.org/abs/1806.01626, "weight averaging"). They
+        are what ``predict()`` and ``predict_future()`` use (evaluation, test time); collecting
+        uses the trained weights. A greedy policy read off one snapshot of weights can loop where
+        its predictions err by more than the actions' small margins, and the errors change from one
+        snapshot to the next; the average's are smaller. 1 (the paper's): the trained weights act
     :param replay_buffer_class: Replay buffer class to use (a ``MultiHorizonReplayBuffer``)
     :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation
         (for instance ``mask_after_termination=True`` for the DFP paper's targets)
@@ -156,6 +164,8 @@ class DFP(OffPolicyAlgorithm):
     # Linear schedule will be defined in `_setup_model()`
     exploration_schedule: Schedule
     policy: DFPPolicy
+    # The exponential moving average of the policy's weights (weight_averaging_tau < 1)
+    averaged_policy: AveragedModel | None
     replay_buffer: MultiHorizonReplayBuffer
 
     def __init__(
@@ -181,6 +191,7 @@ class DFP(OffPolicyAlgorithm):
         exploration_duration: int = 1,
         bootstrapped_target_weight: float = 0.0,
         event_replay_fraction: float = 0.0,
+        weight_averaging_tau: float = 1.0,
         replay_buffer_class: type[MultiHorizonReplayBuffer] | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
@@ -242,6 +253,7 @@ class DFP(OffPolicyAlgorithm):
         self.exploration_duration = exploration_duration
         self.bootstrapped_target_weight = bootstrapped_target_weight
         self.event_replay_fraction = event_replay_fraction
+        self.weight_averaging_tau = weight_averaging_tau
         # "epsilon" for the epsilon-greedy exploration
         self.exploration_rate = 0.0
         # Per env: the random action being held and for how many more steps (exploration_duration > 1)
@@ -310,6 +322,9 @@ class DFP(OffPolicyAlgorithm):
             "event_replay_fraction",
         ):
             setattr(self, name, as_float(name, getattr(self, name), low=0.0, high=1.0))
+        self.weight_averaging_tau = as_float(
+            "weight_averaging_tau (1 for no averaging)", self.weight_averaging_tau, low=0.0, high=1.0, low_open=True
+        )
         self._bootstrap_splits = bootstrap_splits(self.future_steps) if self.bootstrapped_target_weight > 0 else ()
         if self.bootstrapped_target_weight > 0 and not self._bootstrap_splits:
             raise ValueError(
@@ -352,6 +367,10 @@ class DFP(OffPolicyAlgorithm):
         self.exploration_schedule = LinearSchedule(
             self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
         )
+        self.averaged_policy = None
+        if self.weight_averaging_tau < 1.0:
+            decay = 1.0 - self.weight_averaging_tau
+            self.averaged_policy = AveragedModel(self.policy, multi_avg_fn=get_ema_multi_avg_fn(decay))
         # For _targets(): the splits' columns, and where each first part is among the buffer's later steps
         # (their distinct values, in increasing order)
         offset, first, rest = np.array(self._bootstrap_splits, dtype=np.int64).reshape(-1, 3).T
@@ -562,6 +581,8 @@ class DFP(OffPolicyAlgorithm):
             self.policy.optimizer.zero_grad()
             loss.backward()
             self.policy.optimizer.step()
+            if self.averaged_policy is not None:
+                self.averaged_policy.update_parameters(self.policy)
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
@@ -577,9 +598,9 @@ class DFP(OffPolicyAlgorithm):
         deterministic: bool = False,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """
-        Get the action from an observation: the goal-weighted argmax of the predictions, with the
-        goal read from the observation. Unless ``deterministic``, each env takes a random action
-        with probability ``exploration_rate`` (epsilon-greedy, as during ``learn``).
+        Get the action from an observation: the goal-weighted argmax of the ``acting_policy``'s
+        predictions, with the goal read from the observation. Unless ``deterministic``, each env
+        takes a random action with probability ``exploration_rate`` (epsilon-greedy, as during ``learn``).
 
         :param observation: the input observation (a dict with ``measurements`` and ``goal``)
         :param state: unused (no recurrent policy)
@@ -587,15 +608,16 @@ class DFP(OffPolicyAlgorithm):
         :param deterministic: Whether or not to return deterministic actions.
         :return: the model's action and the next hidden state (None)
         """
+        policy = self.acting_policy
         if deterministic or self.exploration_rate == 0.0:
-            return self.policy.predict(observation, state, episode_start, deterministic)
-        check_observation(observation, self.policy.observation_space)
+            return policy.predict(observation, state, episode_start, deterministic)
+        check_observation(observation, policy.observation_space)
         assert isinstance(observation, dict)
-        vectorized = self.policy.is_vectorized_observation(observation)
+        vectorized = policy.is_vectorized_observation(observation)
         n_batch = len(observation[MEASUREMENTS_KEY]) if vectorized else 1
 
         def policy_actions() -> np.ndarray:
-            return np.reshape(self.policy.predict(observation, state, episode_start, deterministic)[0], n_batch)
+            return np.reshape(policy.predict(observation, state, episode_start, deterministic)[0], n_batch)
 
         actions = self._epsilon_greedy(n_batch, policy_actions)
         return (actions if vectorized else actions[0]), state
@@ -655,10 +677,21 @@ class DFP(OffPolicyAlgorithm):
         Predicted changes of every measurement, in measurement units, for every action.
 
         :param observation: a dict observation, of one env or of a VecEnv
-        :return: shape (n_envs, n_actions, len(future_steps), n_measurements), without the
-            first dimension for the observation of a single env
+        :return: the ``acting_policy``'s predictions, shape (n_envs, n_actions, len(future_steps),
+            n_measurements), without the first dimension for the observation of a single env
         """
-        return self._in_measurement_units(observation, self.policy)
+        return self._in_measurement_units(observation, self.acting_policy)
+
+    @property
+    def acting_policy(self) -> DFPPolicy:
+        """
+        The policy that ``predict()`` acts with: the averaged weights (``weight_averaging_tau`` < 1)
+        once a gradient step has made them, else the trained ones (``policy``).
+        """
+        if self.averaged_policy is None or self.averaged_policy.n_averaged == 0:
+            return self.policy
+        assert isinstance(self.averaged_policy.module, DFPPolicy)
+        return self.averaged_policy.module
 
     def _in_measurement_units(
         self, observation: dict[str, np.ndarray], predict: Callable[[PyTorchObs], th.Tensor]
@@ -693,7 +726,39 @@ class DFP(OffPolicyAlgorithm):
     def _excluded_save_params(self) -> list[str]:
         # The held random actions belong to the episodes being collected, which a saved model does not keep;
         # the bootstrap's splits are recomputed from future_steps at load
-        return [*super()._excluded_save_params(), "_held_actions", "_held_steps", "_bootstrap_splits", "_bootstrap_index"]
+        return [
+            *super()._excluded_save_params(),
+            "_held_actions",
+            "_held_steps",
+            "_bootstrap_splits",
+            "_bootstrap_index",
+            "averaged_policy",
+        ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
-        return ["policy", "policy.optimizer"], []
+        averaged = [] if self.averaged_policy is None else ["averaged_policy"]
+        return ["policy", "policy.optimizer", *averaged], []
+
+    def set_parameters(
+        self,
+        load_path_or_dict: str | TensorDict,
+        exact_match: bool = True,
+        device: th.device | str = "auto",
+    ) -> None:
+        """
+        See SB3's ``set_parameters()``. Parameters saved with weight averaging load into a model without
+        it (the trained weights act), and those saved without into a model with it (the average starts
+        from the loaded weights at the next gradient step; until then they act).
+        """
+        if isinstance(load_path_or_dict, dict):
+            loaded: TensorDict | None = load_path_or_dict
+        else:
+            _, loaded, _ = load_from_zip_file(load_path_or_dict, load_data=False, device=device)
+        assert loaded is not None
+        # (state dicts by object name, as SB3 stores them)
+        params: dict[str, Any] = dict(loaded)
+        if self.averaged_policy is None:
+            params.pop("averaged_policy", None)
+        elif "averaged_policy" not in params:
+            params["averaged_policy"] = {**self.averaged_policy.state_dict(), "n_averaged": th.tensor(0)}
+        super().set_parameters(params, exact_match, device)

@@ -162,7 +162,8 @@ class EnsembleDFP(DFP):
 
     def predict_member_futures(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """
-        Every member's predicted changes of the measurements, in measurement units.
+        Every member's predicted changes of the measurements, in measurement units, with the trained
+        weights (those that explore while collecting, also with weight averaging).
 
         :param observation: a dict observation, of one env or of a VecEnv
         :return: shape (n_envs, ensemble_size, n_actions, len(future_steps), n_measurements),
