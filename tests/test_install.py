@@ -15,6 +15,9 @@ import torch
 from test_zoo import FAST, run
 
 REPOSITORY = Path(__file__).parent.parent
+# On one xdist worker: each worker builds its own wheel, and two builds at once share the source
+# tree's build/ folder (a wheel without the package came out of that race)
+pytestmark = pytest.mark.xdist_group("install")
 
 
 def torch_requirement() -> str:
