@@ -69,7 +69,8 @@ MiniGridDFP-Medium-v0:
   policy_kwargs: "dict(goal_direction_input=True)"
   # The greedy policy acts with a moving average of the weights, as DFP's medium entry: seeds 0-4
   # met the four criteria in 5, 5, 4, 5 of 5 and [1, 0] collected 92% of the fixed-goal model's
-  # green, against the same runs' trained weights' 4, 5, 4, 5 and 86% (docs/ensemble_dfp.md)
+  # green, against the same runs' trained weights' 4, 5, 4, 5 and 86%; seeds 5-9 5 of 5 each and
+  # 83% (DFP's entry: 97%; docs/ensemble_dfp.md)
   weight_averaging_tau: 0.001
   # Goal-agnostic training: any goal works at test time. Drawn per weight, not as DFP's entry now
   # (evenly spread directions: seed 1 then met 2 of the 4 goal-following criteria)
