@@ -6,6 +6,10 @@ the actions and the few (cell, heading) states it repeats tell a greedy self-loo
 spot, or left and right in turn) from a slow walk::
 
     python benchmarks/goal_loops.py benchmark_logs/medium/ensemble_dfp/seed_4/model.zip --goal 1 -1
+
+``--epsilon 0.05`` takes a random action with that probability instead of the greedy one (as DQN's
+Atari evaluations do), which breaks a loop between near-tied actions: how much of a weak goal is
+loops. ``--out`` appends the episodes' means as a JSON line.
 """
 
 import argparse
@@ -13,7 +17,7 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
-from benchmark_utils import goal_test_env, load_entry
+from benchmark_utils import goal_test_env, load_entry, report
 from minigrid.core.actions import Actions
 
 from sb3_dfp.common.contract import MEASUREMENTS_KEY
@@ -29,7 +33,13 @@ def main() -> None:
     parser.add_argument("--env", default="MiniGridDFP-Medium-v0")
     parser.add_argument("--goal", type=float, nargs="+", required=True)
     parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--epsilon", type=float, default=0.0, help="probability of a random action instead of the greedy one")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random actions")
+    parser.add_argument("--out", type=Path, default=None, help="append the result as a JSON line")
     args = parser.parse_args()
+    if not 0.0 <= args.epsilon <= 1.0:
+        raise ValueError(f"--epsilon is a probability, got {args.epsilon}: pass a value in [0, 1].")
+    rng = np.random.default_rng(args.seed)
 
     model = load_model(args.model)
     # The entry of the model's own algorithm makes its env (wrapper and env kwargs)
@@ -44,6 +54,8 @@ def main() -> None:
             states.append((tuple(agent.agent_pos), agent.agent_dir))
             measurements = observation[MEASUREMENTS_KEY][0].copy()
             action, _ = model.predict(observation, deterministic=True)
+            if rng.random() < args.epsilon:
+                action = rng.integers(env.action_space.n, size=1)
             actions.append(Actions(int(action[0])).name)
             observation, _, dones, infos = env.step(action)
             done = bool(dones[0])
@@ -60,7 +72,11 @@ def main() -> None:
                 f"{len(set(tail_states))} (cell, heading) states in {len(tail_actions)} steps, "
                 f"actions {Counter(tail_actions).most_common(3)}"
             )
-    print(f"goals per episode {np.mean(totals, axis=0).round(2).tolist()}; episodes with a stall: {stalls} of {args.episodes}")
+    goals_per_episode = np.mean(totals, axis=0).round(2).tolist()
+    print(f"goals per episode {goals_per_episode}; episodes with a stall: {stalls} of {args.episodes}")
+    if args.out is not None:
+        result = dict(model=str(args.model), goal=args.goal, epsilon=args.epsilon, episodes=args.episodes)
+        report(dict(result, goals_per_episode=goals_per_episode, stalls=stalls), args.out)
 
 
 if __name__ == "__main__":

@@ -83,12 +83,19 @@ def sample_dfp_params(trial: optuna.Trial, n_actions: int, n_envs: int, addition
 def sample_ensemble_dfp_params(
     trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]
 ) -> dict[str, Any]:
-    """Optuna sampler for EnsembleDFP: DFP's parameters, the ensemble size, v_l, bootstrap and the exploration score."""
+    """
+    Optuna sampler for EnsembleDFP: DFP's parameters, the ensemble size, v_l, bootstrap, the
+    exploration score, and how the training balances exploring by uncertainty with acting for the goal.
+    """
     hyperparams = sample_dfp_params(trial, n_actions, n_envs, additional_args)
     hyperparams["ensemble_size"] = trial.suggest_categorical("ensemble_size", [3, 5, 8])
     hyperparams["min_prediction_scale"] = trial.suggest_float("min_prediction_scale", 0.005, 0.5, log=True)
     hyperparams["bootstrap"] = trial.suggest_categorical("bootstrap", [False, True])
     hyperparams["exploration_score"] = trial.suggest_categorical("exploration_score", list(EXPLORATION_SCORES))
+    hyperparams["goal_directed_episodes"] = trial.suggest_categorical("goal_directed_episodes", [0.0, 0.25, 0.5, 0.75])
+    hyperparams["uncertainty_exploration_fraction"] = trial.suggest_categorical(
+        "uncertainty_exploration_fraction", [0.5, 0.8, 1.0]
+    )
     return hyperparams
 
 

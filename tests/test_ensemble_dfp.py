@@ -111,6 +111,15 @@ def test_goal_directed_episodes_are_drawn_when_an_episode_starts(fraction):
     np.testing.assert_array_equal(model._goal_directed_envs, [fraction == 1.0])
 
 
+@pytest.mark.parametrize("exploration_fraction, goal_directed_at_the_end", [(0.5, True), (1.0, False)])
+def test_episodes_after_the_uncertainty_exploration_fraction_act_for_their_goal(
+    exploration_fraction, goal_directed_at_the_end
+):
+    model = small_ensemble(goal_directed_episodes=0.0, uncertainty_exploration_fraction=exploration_fraction)
+    model.learn(600)  # the corridor's episodes end within 300 steps: one starts in the second half
+    np.testing.assert_array_equal(model._goal_directed_envs, [goal_directed_at_the_end])
+
+
 def test_inference_is_the_goal_argmax_of_the_members_mean():
     model = small_ensemble()
     obs = random_observations(64)
@@ -188,6 +197,7 @@ def test_multi_env():
         (dict(min_prediction_scale=-0.1), "v_l"),
         (dict(exploration_score="variance"), "exploration_score must be one of"),
         (dict(goal_directed_episodes=1.5), "goal_directed_episodes"),
+        (dict(uncertainty_exploration_fraction=-0.2), "uncertainty_exploration_fraction"),
     ],
 )
 def test_bad_ensemble_parameters(kwargs, message):

@@ -196,7 +196,14 @@ def test_every_sampled_combination_builds_and_learns(sampler):
         # The stored raw parameters convert back to the same keyword arguments (--trial-id)
         extra = {
             key: kwargs[key]
-            for key in ("ensemble_size", "min_prediction_scale", "bootstrap", "exploration_score")
+            for key in (
+                "ensemble_size",
+                "min_prediction_scale",
+                "bootstrap",
+                "exploration_score",
+                "goal_directed_episodes",
+                "uncertainty_exploration_fraction",
+            )
             if key in kwargs
         }
         assert {**convert_dfp_params({k: v for k, v in trial.params.items() if k not in extra}), **extra} == kwargs

@@ -33,6 +33,10 @@ class EnsembleDFP(DFP):
         starts) that act for their goal, as DFP does (goal argmax, epsilon-greedy), instead of
         exploring by uncertainty; 0, the thesis, explores in every episode. Once the members predict a
         rare measurement change, these episodes go back for it, so it is met again and kept in the data
+    :param uncertainty_exploration_fraction: the fraction of the training (of ``total_timesteps``)
+        whose episodes may explore by uncertainty; every episode that starts after it acts for its
+        goal, so that the data the final predictions learn from is the greedy policy's own (DFP's
+        predictions are of the behaviour's future). 1.0, the thesis, explores until the end
     :param bootstrap: give each member its own share of the data (a ``BootstrapReplayBuffer``: a
         mask per stored transition and member, Bernoulli(0.5), or ``bootstrap_probability`` in
         ``replay_buffer_kwargs``); the batches are still shared
@@ -65,6 +69,7 @@ class EnsembleDFP(DFP):
         uncertainty_exploration: bool = True,
         exploration_score: str = "thesis",
         goal_directed_episodes: float = 0.0,
+        uncertainty_exploration_fraction: float = 1.0,
         bootstrap: bool = False,
         _init_setup_model: bool = True,
         **kwargs: Any,
@@ -75,6 +80,7 @@ class EnsembleDFP(DFP):
         self.uncertainty_exploration = uncertainty_exploration
         self.exploration_score = exploration_score
         self.goal_directed_episodes = goal_directed_episodes
+        self.uncertainty_exploration_fraction = uncertainty_exploration_fraction
         self.bootstrap = bootstrap
         self._goal_directed_envs: np.ndarray | None = None
         if _init_setup_model:
@@ -86,6 +92,9 @@ class EnsembleDFP(DFP):
         self.min_prediction_scale = as_float("min_prediction_scale (v_l)", self.min_prediction_scale, low=0.0)
         self.exploration_score = check_choice("exploration_score", self.exploration_score, EXPLORATION_SCORES)
         self.goal_directed_episodes = as_float("goal_directed_episodes", self.goal_directed_episodes, low=0.0, high=1.0)
+        self.uncertainty_exploration_fraction = as_float(
+            "uncertainty_exploration_fraction", self.uncertainty_exploration_fraction, low=0.0, high=1.0
+        )
         if self.bootstrap and not issubclass(self.replay_buffer_class, BootstrapReplayBuffer):  # type: ignore[arg-type]
             if self.replay_buffer_class is not MultiHorizonReplayBuffer:
                 raise ValueError(
@@ -120,7 +129,7 @@ class EnsembleDFP(DFP):
     def _setup_learn(self, total_timesteps: int, *args: Any, **kwargs: Any) -> tuple[int, Any]:
         result = super()._setup_learn(total_timesteps, *args, **kwargs)
         if self._goal_directed_envs is None or len(self._goal_directed_envs) != self.n_envs:
-            self._goal_directed_envs = np.random.rand(self.n_envs) < self.goal_directed_episodes
+            self._goal_directed_envs = self._draw_goal_directed(self.n_envs)
         return result
 
     def _sample_action(self, *args: Any, **kwargs: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -142,7 +151,14 @@ class EnsembleDFP(DFP):
     ) -> None:
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
         if self._goal_directed_envs is not None and dones.any():
-            self._goal_directed_envs[dones] = np.random.rand(int(dones.sum())) < self.goal_directed_episodes
+            self._goal_directed_envs[dones] = self._draw_goal_directed(int(dones.sum()))
+
+    def _draw_goal_directed(self, n_episodes: int) -> np.ndarray:
+        """Which of ``n_episodes`` starting now act for their goal instead of exploring by uncertainty."""
+        exploring = 1.0 - self._current_progress_remaining <= self.uncertainty_exploration_fraction
+        # The draw is made either way, so that a run's random stream does not depend on the fraction
+        draws = np.random.rand(n_episodes)
+        return draws < self.goal_directed_episodes if exploring else np.ones(n_episodes, dtype=bool)
 
     def _prediction_loss(
         self, replay_data: MultiHorizonReplayBufferSamples, with_statistics: bool = True
