@@ -75,7 +75,8 @@ MiniGridDFP-Medium-v0:
   # Every episode that starts in the last fifth (one buffer length) acts for its goal, so that the
   # final predictions are the futures of the greedy policy's own data: seeds 0-4 met the criteria in
   # 5, 5, 4, 5 of 5 at 93% of the reference's green (explored until the end: 5, 5, 4, 5 and 92%),
-  # seeds 5-9 in 5 of 5 each at 92% (before: 83%; DFP's entry: 97%; docs/ensemble_dfp.md)
+  # seeds 5-9 in 5 of 5 each at 92% (before: 83%; DFP's entry: 97%; docs/ensemble_dfp.md).
+  # Ending at half the training was worse: 86% on seeds 0-4, 82% on seeds 5-9
   uncertainty_exploration_fraction: 0.8
   # Goal-agnostic training: any goal works at test time. Drawn per weight, not as DFP's entry now
   # (evenly spread directions: seed 1 then met 2 of the 4 goal-following criteria)
