@@ -75,7 +75,7 @@ def main() -> None:
     goals_per_episode = np.mean(totals, axis=0).round(2).tolist()
     print(f"goals per episode {goals_per_episode}; episodes with a stall: {stalls} of {args.episodes}")
     if args.out is not None:
-        result = dict(model=str(args.model), goal=args.goal, epsilon=args.epsilon, episodes=args.episodes)
+        result = dict(model=str(args.model), goal=args.goal, epsilon=args.epsilon, seed=args.seed, episodes=args.episodes)
         report(dict(result, goals_per_episode=goals_per_episode, stalls=stalls), args.out)
 
 

@@ -200,11 +200,12 @@ def test_goal_following_benchmark_and_table(tmp_path):
     assert f"against fixed-goal {fixed_green:.2f}" in table
     # goal_loops.py replays the same greedy test episodes; with epsilon 1 it acts at random
     model = str(Path("benchmark_logs", "medium", "dfp", "seed_0", "model.zip"))
-    for epsilon in ("0", "1"):
-        loop_arguments = ("--goal", "1", "0", "--episodes", "1", "--epsilon", epsilon, "--out", "loops.jsonl")
+    for epsilon, seed in (("0", "0"), ("1", "3")):
+        loop_arguments = ("--goal", "1", "0", "--episodes", "1", "--epsilon", epsilon, "--seed", seed, "--out", "loops.jsonl")
         run_script("goal_loops.py", model, *loop_arguments, folder=tmp_path)
     greedy, random_actions = read_results(tmp_path / "loops.jsonl")
-    assert greedy["goals_per_episode"] == sampled["test_goals"]["[1.0, 0.0]"] and random_actions["epsilon"] == 1.0
+    assert greedy["goals_per_episode"] == sampled["test_goals"]["[1.0, 0.0]"]
+    assert (random_actions["epsilon"], random_actions["seed"]) == (1.0, 3)
     # With weight averaging, the same run's trained weights are tested too: training is unchanged by it
     averaging = ("--hyperparams", "{weight_averaging_tau: 0.01}")
     run_script("minigrid_maps.py", "medium", *arguments, *averaging, "--out", "averaged.jsonl", folder=tmp_path)
