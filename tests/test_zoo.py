@@ -103,7 +103,9 @@ def test_ensemble_train_and_the_explicit_route(tmp_path):
 def test_optimize_and_reload_a_trial(algo, tmp_path):
     study = ["--storage", "study.log", "--study-name", "study"]
     optimize = ["-optimize", "--n-trials", "2", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1"]
-    zoo("train", "--algo", algo, "--env", "CartPole-v1", "-n", "1200", *optimize, *study, *FAST, folder=tmp_path)
+    # Seeded, so that the sampled trials (and the test's time) are the same on every run
+    seed = ["--seed", "0"]
+    zoo("train", "--algo", algo, "--env", "CartPole-v1", "-n", "1200", *optimize, *seed, *study, *FAST, folder=tmp_path)
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "study.log")))
     trials = optuna.load_study(study_name="study", storage=storage).trials
     assert [trial.state for trial in trials] == [optuna.trial.TrialState.COMPLETE] * 2
