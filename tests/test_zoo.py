@@ -125,9 +125,12 @@ def test_two_workers_share_a_postgresql_study(tmp_path, postgres_url):
         command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "dfp", "--env", "CartPole-v1", "-n", "1200"]
         workers = [
             subprocess.Popen(
-                [*command, *optimize, *study, *FAST], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT
+                [*command, *optimize, "--seed", str(seed), *study, *FAST],
+                cwd=tmp_path,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
             )
-            for _ in range(2)
+            for seed in range(2)  # seeded, each its own draws
         ]
         for worker in workers:
             output, _ = worker.communicate(timeout=600)
