@@ -63,9 +63,8 @@ def test_the_zoo_extra_trains_enjoys_and_optimizes(tmp_path, wheel):
     assert f"Loading hyperparameters from: {tmp_path / 'venv'}" in output and "sb3_dfp/hyperparams/dfp.yml" in output
     enjoy = [python, "-m", "rl_zoo3.enjoy", "--algo", "dfp", "--env", "CartPole-v1", "-f", "logs", "-n", "100", "--no-render"]
     assert "Mean reward" in run(enjoy, tmp_path) or "Atari Episode" in run(enjoy, tmp_path)
-    # Seeded, so that the sampled trial (and the test's time) is the same on every run
     optimize = ["-optimize", "--n-trials", "1", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1"]
-    optimize += ["--seed", "0"]
+    optimize += ["--seed", "0"]  # seeded, so that the sampled trial (and the test's time) repeats
     study = ["--storage", "study.log", "--study-name", "study"]
     command = [python, "-m", "rl_zoo3.train", "--algo", "ensemble_dfp", "--env", "CartPole-v1", "-n", "600"]
     assert "Number of finished trials:  1" in run([*command, *optimize, *study, *FAST], tmp_path)
@@ -79,7 +78,7 @@ def test_the_distributed_extra_tunes_on_postgresql(tmp_path, wheel, postgres_url
     python = fresh_venv(tmp_path, wheel, "distributed")
     study_name = f"sb3-dfp-install-{uuid.uuid4().hex[:8]}"
     optimize = ["-optimize", "--n-trials", "1", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1"]
-    optimize += ["--seed", "0"]
+    optimize += ["--seed", "0"]  # as above
     command = [python, "-m", "rl_zoo3.train", "--algo", "dfp", "--env", "CartPole-v1", "-n", "600", *optimize]
     try:
         run([*command, "--storage", postgres_url, "--study-name", study_name, *FAST], tmp_path)

@@ -103,9 +103,8 @@ def test_ensemble_train_and_the_explicit_route(tmp_path):
 def test_optimize_and_reload_a_trial(algo, tmp_path):
     study = ["--storage", "study.log", "--study-name", "study"]
     optimize = ["-optimize", "--n-trials", "2", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1"]
-    # Seeded, so that the sampled trials (and the test's time) are the same on every run
-    seed = ["--seed", "0"]
-    zoo("train", "--algo", algo, "--env", "CartPole-v1", "-n", "1200", *optimize, *seed, *study, *FAST, folder=tmp_path)
+    optimize += ["--seed", "0"]  # seeded, so that the sampled trials (and the test's time) repeat
+    zoo("train", "--algo", algo, "--env", "CartPole-v1", "-n", "1200", *optimize, *study, *FAST, folder=tmp_path)
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "study.log")))
     trials = optuna.load_study(study_name="study", storage=storage).trials
     assert [trial.state for trial in trials] == [optuna.trial.TrialState.COMPLETE] * 2
@@ -155,6 +154,8 @@ def test_two_workers_share_a_postgresql_study(tmp_path, postgres_url):
 def test_a_killed_workers_trial_is_failed_and_run_again(tmp_path, postgres_url):
     study_name = f"sb3-dfp-test-{uuid.uuid4().hex[:8]}"
     optuna.create_study(study_name=study_name, storage=postgres_url, direction="maximize")
+    # Not seeded: with one seed for both workers the new worker's first draw would equal the killed
+    # trial's parameters, and the check that the retry carries them over could not fail
     optimize = ["-optimize", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1", "--max-total-trials", "2"]
     command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "dfp", "--env", "CartPole-v1", *optimize]
     command += ["--storage", postgres_url, "--study-name", study_name, *FAST]
