@@ -28,7 +28,7 @@ MountainCar-v0:
   exploration_final_eps: 0.086
   lr_decay_fraction: 0.25
   temporal_coefficients: 'uniform'
-  goal_directed_episodes: 0.5
+  goal_directed_probability: 0.5
   # (no perception_arch: the measurements are the only input)
   policy_kwargs: "dict(measurement_arch=[128, 128], goal_arch=[128, 128], stream_arch=[1024])"
 
@@ -65,7 +65,7 @@ MiniGridDFP-Medium-v0:
   learning_rate: !!float 1e-3
   temporal_coefficients: 'uniform'
   exploration_final_eps: 0.05
-  goal_directed_episodes: 0.5
+  goal_directed_probability: 0.5
   policy_kwargs: "dict(goal_direction_input=True)"
   # The greedy policy acts with a moving average of the weights, as DFP's medium entry: seeds 0-4
   # met the four criteria in 5, 5, 4, 5 of 5 and [1, 0] collected 92% of the fixed-goal model's
@@ -77,7 +77,7 @@ MiniGridDFP-Medium-v0:
   # 5, 5, 4, 5 of 5 at 93% of the reference's green (explored until the end: 5, 5, 4, 5 and 92%),
   # seeds 5-9 in 5 of 5 each at 92% (before: 83%; DFP's entry: 97%; docs/ensemble_dfp.md).
   # Ending at half the training was worse: 86% on seeds 0-4, 82% on seeds 5-9
-  uncertainty_exploration_fraction: 0.8
+  uncertainty_exploration_end: 0.8
   # Goal-agnostic training: any goal works at test time. Drawn per weight, not as DFP's entry now
   # (evenly spread directions: seed 1 then met 2 of the 4 goal-following criteria)
   env_kwargs:
@@ -101,7 +101,7 @@ MiniGridDFP-Large-v0:
   exploration_initial_eps: 0.0
   exploration_final_eps: 0.0
   buffer_size: 100000
-  goal_directed_episodes: 0.5
+  goal_directed_probability: 0.5
   event_replay_fraction: 0.5
   env_kwargs:
     goal_space: pos-neg

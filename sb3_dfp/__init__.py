@@ -1,6 +1,6 @@
 import os
 
-from sb3_dfp.common.buffers import MultiHorizonReplayBuffer
+from sb3_dfp.common.buffers import EventReplayBuffer, MultiHorizonReplayBuffer
 from sb3_dfp.common.wrappers import CumulativeReward, Measure, MeasurementWrapper, VecCumulativeReward, set_goal
 from sb3_dfp.dfp import DFP
 from sb3_dfp.ensemble_dfp import EnsembleDFP, most_uncertain_action
@@ -15,6 +15,7 @@ __all__ = [
     "DFP",
     "CumulativeReward",
     "EnsembleDFP",
+    "EventReplayBuffer",
     "Measure",
     "MeasurementWrapper",
     "MountainCarMeasurements",

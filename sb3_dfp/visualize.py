@@ -28,8 +28,8 @@ from sb3_dfp.common.wrappers import MeasurementWrapper
 from sb3_dfp.dfp import DFP
 from sb3_dfp.ensemble_dfp import EnsembleDFP
 from sb3_dfp.ensemble_dfp.policies import EnsembleDFPPolicy
+from sb3_dfp.envs import make_dfp_env
 from sb3_dfp.envs.mountain_car import MountainCarMeasure
-from sb3_dfp.envs.setups import make_dfp_env
 from sb3_dfp.envs.two_goal_maps import GOAL_COLORS, TwoGoalMap
 
 # MiniGrid directions: right, down, left, up (x to the right, y downwards)

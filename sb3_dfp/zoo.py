@@ -24,10 +24,9 @@ from unittest import mock
 
 import optuna
 
-from sb3_dfp.common.contract import TEMPORAL_PRESETS
+from sb3_dfp.common.parameters import TEMPORAL_PRESETS
 from sb3_dfp.dfp import DFP
 from sb3_dfp.ensemble_dfp import EnsembleDFP
-from sb3_dfp.ensemble_dfp.policies import EXPLORATION_SCORES
 
 ALGORITHMS: dict[str, type[DFP]] = {"dfp": DFP, "ensemble_dfp": EnsembleDFP}
 # Layer sizes by name, for the samplers (the thesis' are DFP's defaults). The perception module
@@ -70,8 +69,6 @@ def sample_dfp_params(trial: optuna.Trial, n_actions: int, n_envs: int, addition
         "subsample_steps": trial.suggest_categorical("subsample_steps", [1, 2, 4]),
         "exploration_fraction": trial.suggest_float("exploration_fraction", 0.05, 0.6),
         "exploration_final_eps": trial.suggest_float("exploration_final_eps", 0.0, 0.2),
-        "exploration_duration": trial.suggest_categorical("exploration_duration", [1, 4, 16, 64]),
-        "bootstrapped_target_weight": trial.suggest_categorical("bootstrapped_target_weight", [0.0, 0.5, 1.0]),
         "event_replay_fraction": trial.suggest_categorical("event_replay_fraction", [0.0, 0.25, 0.5]),
         # Presets fit any number of future steps, so no combination is invalid
         "temporal_coefficients": trial.suggest_categorical("temporal_coefficients", list(TEMPORAL_PRESETS)),
@@ -84,18 +81,14 @@ def sample_ensemble_dfp_params(
     trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]
 ) -> dict[str, Any]:
     """
-    Optuna sampler for EnsembleDFP: DFP's parameters, the ensemble size, v_l, bootstrap, the
-    exploration score, and how the training balances exploring by uncertainty with acting for the goal.
+    Optuna sampler for EnsembleDFP: DFP's parameters, the ensemble size, v_l, and how the training
+    balances exploring by uncertainty with acting for the goal.
     """
     hyperparams = sample_dfp_params(trial, n_actions, n_envs, additional_args)
     hyperparams["ensemble_size"] = trial.suggest_categorical("ensemble_size", [3, 5, 8])
     hyperparams["min_prediction_scale"] = trial.suggest_float("min_prediction_scale", 0.005, 0.5, log=True)
-    hyperparams["bootstrap"] = trial.suggest_categorical("bootstrap", [False, True])
-    hyperparams["exploration_score"] = trial.suggest_categorical("exploration_score", list(EXPLORATION_SCORES))
-    hyperparams["goal_directed_episodes"] = trial.suggest_categorical("goal_directed_episodes", [0.0, 0.25, 0.5, 0.75])
-    hyperparams["uncertainty_exploration_fraction"] = trial.suggest_categorical(
-        "uncertainty_exploration_fraction", [0.5, 0.8, 1.0]
-    )
+    hyperparams["goal_directed_probability"] = trial.suggest_categorical("goal_directed_probability", [0.0, 0.25, 0.5, 0.75])
+    hyperparams["uncertainty_exploration_end"] = trial.suggest_categorical("uncertainty_exploration_end", [0.5, 0.8, 1.0])
     return hyperparams
 
 

@@ -11,8 +11,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 from sb3_dfp import DFP, MeasurementWrapper
 from sb3_dfp.common.torch_layers import PredictionStreams
 from sb3_dfp.common.utils import StepSchedule
-from sb3_dfp.dfp.dfp import bootstrap_splits
-from sb3_dfp.dfp.policies import goal_objective
+
+from sb3_dfp.common.policies import goal_objective
 from sb3_dfp.envs import MountainCarMeasurements
 from sb3_dfp.envs.corridor import TwoGoalCorridor, corridor_measurements
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sb3_dfp import DFP, EnsembleDFP
-from sb3_dfp.envs.setups import make_dfp_env
+from sb3_dfp.envs import make_dfp_env
 from sb3_dfp.visualize import (
     ACTION_COLORS,
     FORWARD,

@@ -10,14 +10,8 @@ from stable_baselines3.common.buffers import DictReplayBuffer
 from stable_baselines3.common.type_aliases import TensorDict
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_dfp.common.contract import (
-    DEFAULT_FUTURE_STEPS,
-    MEASUREMENTS_KEY,
-    as_float,
-    as_int,
-    check_future_steps,
-    check_measurement_space,
-)
+from sb3_dfp.common.contract import MEASUREMENTS_KEY
+from sb3_dfp.common.parameters import DEFAULT_FUTURE_STEPS
 
 # Rejection sampling rounds for ``min_horizon`` before giving up with an error
 _MAX_RESAMPLING_ROUNDS = 1000
@@ -28,10 +22,6 @@ class MultiHorizonReplayBufferSamples(NamedTuple):
     actions: th.Tensor
     targets: th.Tensor
     target_mask: th.Tensor
-    # The observations ``later_steps`` after the sampled ones, (batch, len(later_steps), ...), and
-    # whether each is a stored state of the same episode (None without ``later_steps``)
-    later_observations: TensorDict | None = None
-    later_mask: th.Tensor | None = None
 
 
 class MultiHorizonReplayBuffer(DictReplayBuffer):
@@ -58,17 +48,6 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         for a transition to be sampled (the thesis uses 1, the DFP paper 4)
     :param mask_after_termination: Mask the targets past a termination too, instead of repeating
         the last measurement (the DFP paper's behaviour)
-    :param later_steps: Offsets ``k``, each smaller than the largest future step: the observation at
-        ``t + k`` is sampled too, with whether it is a step of the same episode (for bootstrapped
-        targets); none by default
-    :param event_replay_fraction: The share of each batch drawn among the transitions whose targets
-        see a measurement change (a goal reached, a kill...), split evenly between the measurements
-        that changed in the stored data, the rest being drawn uniformly: a measurement that changed a
-        handful of times in the whole buffer is then learned from as often as one that changes all the
-        time. 0 is the paper's uniform replay. Meant for counters; a measurement that changes at every
-        step (a position, the health under a constant drain) makes its share uniform again. A buffer
-        built with a fraction > 0 records the changes of every row it stores, whatever fraction it is
-        sampled with later
     """
 
     def __init__(
@@ -83,17 +62,8 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         future_steps: Sequence[int] = DEFAULT_FUTURE_STEPS,
         min_horizon: int = 1,
         mask_after_termination: bool = False,
-        later_steps: Sequence[int] = (),
-        event_replay_fraction: float = 0.0,
     ):
-        check_measurement_space(observation_space)
-        self.future_steps = check_future_steps(future_steps)
-        self.later_steps = check_future_steps(later_steps) if len(later_steps) else ()
-        if self.later_steps and self.later_steps[-1] >= self.future_steps[-1]:
-            raise ValueError(
-                f"later_steps {self.later_steps} must be smaller than the largest future step {self.future_steps[-1]}: "
-                "the episode bookkeeping looks no further."
-            )
+        self.future_steps = tuple(future_steps)
         super().__init__(
             buffer_size,
             observation_space,
@@ -106,7 +76,7 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         # Targets only need the measurements of the next observations: drop the other arrays
         # (their zero pages were never written, so this frees them before they cost memory)
         self.next_observations = {MEASUREMENTS_KEY: self.next_observations[MEASUREMENTS_KEY]}
-        self.min_horizon = as_int("min_horizon", min_horizon, minimum=1)
+        self.min_horizon = min_horizon
         # Episode bookkeeping per env, as SB3's HerReplayBuffer keeps it: for every row, how many
         # rows after it its episode's last row is (-1 while the episode is open), written when the
         # episode ends, so that sampling needs no look-ahead over the stored dones
@@ -116,30 +86,6 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         # Episode ends further than this from a sampled row are reported this far: past every
         # offset and min_horizon, which is all the targets need
         self._window = max(self.future_steps[-1], self.min_horizon)
-        self.event_replay_fraction = as_float("event_replay_fraction", event_replay_fraction, low=0.0, high=1.0)
-        self.reset_change_records(record=self.event_replay_fraction > 0)
-
-    def reset_change_records(self, record: bool) -> None:
-        """
-        Forget the recorded measurement changes, then record those of the rows added from now on iff
-        ``record`` (what the event replay draws from; a buffer built with ``event_replay_fraction > 0``
-        records them, whatever fraction it is sampled with later).
-        """
-        n_rows = self.buffer_size if record else 0
-        n_measurements = self.obs_shape[MEASUREMENTS_KEY][0]
-        # Per row: which measurements it changes, and its step in its episode (how far back its episode goes)
-        self.measurement_changes = np.zeros((n_measurements, n_rows, self.n_envs), dtype=bool)
-        self.episode_steps = np.zeros((n_rows, self.n_envs), dtype=np.int32)
-        # Per measurement, the flat positions (row * n_envs + env) of the stored rows that change it,
-        # oldest first, in a ring: rows are overwritten oldest first, so their changes leave from the
-        # front, and sampling draws from the ring instead of searching the whole buffer
-        self.change_positions = np.zeros((n_measurements, n_rows * self.n_envs), dtype=np.int64)
-        self.change_starts = np.zeros(n_measurements, dtype=np.int64)
-        self.change_counts = np.zeros(n_measurements, dtype=np.int64)
-
-    @property
-    def records_changes(self) -> bool:
-        return len(self.episode_steps) > 0
 
     def add(  # type: ignore[override]
         self,
@@ -163,33 +109,11 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
                 "Make the measurement function return finite values (clip them or replace NaN)."
             )
         row = self.pos
-        if self.records_changes:
-            self._record_changes(row, (next_measurements != measurements).T)
         super().add(obs, next_obs, action, reward, done, infos)
         self.rows_to_episode_end[row] = -1
         self._episode_lengths += 1
         if done.any():
             self._end_episodes(row, np.flatnonzero(done))
-
-    def _record_changes(self, row: int, changed: np.ndarray) -> None:
-        """Record which measurements (rows of ``changed``) the transitions written at ``row`` change, per env."""
-        capacity = self.change_positions.shape[1]
-        if self.full and self.measurement_changes[:, row].any():
-            overwritten = self.measurement_changes[:, row].sum(axis=1)
-            self.change_starts = (self.change_starts + overwritten) % capacity
-            self.change_counts -= overwritten
-        self.measurement_changes[:, row] = changed
-        self.episode_steps[row] = self._episode_lengths
-        # (counters change at few steps)
-        if not changed.any():
-            return
-        measurements, env_indices = np.nonzero(changed)
-        added = changed.sum(axis=1)
-        # (the rank of each change among its measurement's, to append them after its last one)
-        rank = np.arange(len(measurements)) - (np.cumsum(added) - added)[measurements]
-        ends = self.change_starts[measurements] + self.change_counts[measurements]
-        self.change_positions[measurements, (ends + rank) % capacity] = row * self.n_envs + env_indices
-        self.change_counts += added
 
     def _end_episodes(self, last_row: int, env_indices: np.ndarray) -> None:
         """Record that the episodes of ``env_indices`` end at ``last_row``, for each of their stored rows."""
@@ -227,10 +151,7 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         """
         if self.size() == 0:
             raise ValueError("Cannot sample from an empty replay buffer: collect transitions first (learning_starts > 0).")
-        rows, env_indices = self._draw(batch_size)
-        n_events = round(self.event_replay_fraction * batch_size)
-        if n_events:
-            self._draw_before_events(rows[:n_events], env_indices[:n_events])
+        rows, env_indices = self._draw_batch(batch_size)
         episode_end, n_written = self._find_episode_end(rows, env_indices)
         # A sampled row always counts itself: only a longer min_horizon can reject it
         if self.min_horizon > 1:
@@ -256,24 +177,9 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         upper_bound = self.buffer_size if self.full else self.pos
         return np.random.randint(0, upper_bound, size=n), np.random.randint(0, self.n_envs, size=n)
 
-    def _draw_before_events(self, rows: np.ndarray, env_indices: np.ndarray) -> None:
-        """
-        Draw again, in place, rows whose targets see a measurement change: a measurement among those
-        that changed in the stored rows, one of its changes, then a row of the same episode at most
-        ``max(future_steps) - 1`` rows before it. Left as drawn when no measurement changed.
-        """
-        changed = np.flatnonzero(self.change_counts)
-        if not len(changed):
-            return
-        measurement = changed[np.random.randint(len(changed), size=len(rows))]
-        nth_change = self.change_starts[measurement] + np.random.randint(self.change_counts[measurement])
-        change = self.change_positions[measurement, nth_change % self.change_positions.shape[1]]
-        change_rows, env_indices[:] = np.divmod(change, self.n_envs)
-        # A change's targets start up to max(future_steps) - 1 rows before it, within its episode
-        # and within what is still stored (when full, the oldest row is at self.pos)
-        stored_before = (change_rows - self.pos) % self.buffer_size if self.full else change_rows
-        reach = np.minimum(np.minimum(self.episode_steps[change_rows, env_indices], stored_before), self.future_steps[-1] - 1)
-        rows[:] = (change_rows - np.random.randint(reach + 1)) % self.buffer_size
+    def _draw_batch(self, batch_size: int) -> tuple[np.ndarray, np.ndarray]:
+        """The rows and envs of a batch, before ``min_horizon``'s redraws: uniform over the stored transitions."""
+        return self._draw(batch_size)
 
     def _find_episode_end(self, rows: np.ndarray, env_indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """
@@ -314,22 +220,11 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         targets[~target_mask] = 0.0
 
         # Every array here is a new one (fancy indexing copies): the tensors may share their memory
-        samples = MultiHorizonReplayBufferSamples(
+        return MultiHorizonReplayBufferSamples(
             observations=self._observations_at(flat_index, env),
             actions=self.to_torch(self._take(self.actions, flat_index), copy=False),
             targets=self.to_torch(targets.astype(np.float32, copy=False), copy=False),
             target_mask=self.to_torch(target_mask, copy=False),
-        )
-        if not self.later_steps:
-            return samples
-        # Row t + k holds a state of the same episode when the episode has not ended before it
-        later = np.asarray(self.later_steps)[None, :]
-        later_mask = (later <= episode_end[:, None]) & (later < n_written[:, None])
-        # (the unknown ones read row t instead, a stored row: they are masked)
-        later_rows = (rows[:, None] + np.where(later_mask, later, 0)) % self.buffer_size
-        return samples._replace(
-            later_observations=self._observations_at(later_rows * self.n_envs + env_indices[:, None], env),
-            later_mask=self.to_torch(later_mask, copy=False),
         )
 
     def _take(self, stored: np.ndarray, flat_index: np.ndarray) -> np.ndarray:
@@ -341,3 +236,91 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         obs = self._normalize_obs({key: self._take(obs, flat_index) for key, obs in self.observations.items()}, env)
         assert isinstance(obs, dict)
         return {key: self.to_torch(value, copy=False) for key, value in obs.items()}
+
+
+class EventReplayBuffer(MultiHorizonReplayBuffer):
+    """
+    ``MultiHorizonReplayBuffer`` that draws a share of each batch among the transitions whose targets
+    see a measurement change (a goal reached, a kill...), split evenly between the measurements that
+    changed in the stored data, the rest uniformly: a measurement that changed a handful of times in
+    the whole buffer is then learned from as often as one that changes all the time. Meant for
+    counters; a measurement that changes at every step (a position, the health under a constant
+    drain) makes its share uniform again. DFP uses it when ``event_replay_fraction > 0``.
+
+    :param event_replay_fraction: the share of each batch drawn among the changes
+    :param args: see :class:`MultiHorizonReplayBuffer`
+    :param kwargs: see :class:`MultiHorizonReplayBuffer`
+    """
+
+    def __init__(self, *args: Any, event_replay_fraction: float = 0.5, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self.event_replay_fraction = event_replay_fraction
+        n_measurements = self.obs_shape[MEASUREMENTS_KEY][0]
+        # Per row: which measurements it changes, and its step in its episode (how far back its episode goes)
+        self.measurement_changes = np.zeros((n_measurements, self.buffer_size, self.n_envs), dtype=bool)
+        self.episode_steps = np.zeros((self.buffer_size, self.n_envs), dtype=np.int32)
+        # Per measurement, the flat positions (row * n_envs + env) of the stored rows that change it,
+        # oldest first, in a ring: rows are overwritten oldest first, so their changes leave from the
+        # front, and sampling draws from the ring instead of searching the whole buffer
+        self.change_positions = np.zeros((n_measurements, self.buffer_size * self.n_envs), dtype=np.int64)
+        self.change_starts = np.zeros(n_measurements, dtype=np.int64)
+        self.change_counts = np.zeros(n_measurements, dtype=np.int64)
+
+    def add(  # type: ignore[override]
+        self,
+        obs: dict[str, np.ndarray],
+        next_obs: dict[str, np.ndarray],
+        action: np.ndarray,
+        reward: np.ndarray,
+        done: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        # Recorded at the row being written, before the parent moves the position on
+        self._record_changes(self.pos, (next_obs[MEASUREMENTS_KEY] != obs[MEASUREMENTS_KEY]).T)
+        super().add(obs, next_obs, action, reward, done, infos)
+
+    def _record_changes(self, row: int, changed: np.ndarray) -> None:
+        """Record which measurements (rows of ``changed``) the transitions written at ``row`` change, per env."""
+        capacity = self.change_positions.shape[1]
+        if self.full and self.measurement_changes[:, row].any():
+            overwritten = self.measurement_changes[:, row].sum(axis=1)
+            self.change_starts = (self.change_starts + overwritten) % capacity
+            self.change_counts -= overwritten
+        self.measurement_changes[:, row] = changed
+        self.episode_steps[row] = self._episode_lengths
+        # (counters change at few steps)
+        if not changed.any():
+            return
+        measurements, env_indices = np.nonzero(changed)
+        added = changed.sum(axis=1)
+        # (the rank of each change among its measurement's, to append them after its last one)
+        rank = np.arange(len(measurements)) - (np.cumsum(added) - added)[measurements]
+        ends = self.change_starts[measurements] + self.change_counts[measurements]
+        self.change_positions[measurements, (ends + rank) % capacity] = row * self.n_envs + env_indices
+        self.change_counts += added
+
+    def _draw_batch(self, batch_size: int) -> tuple[np.ndarray, np.ndarray]:
+        rows, env_indices = super()._draw_batch(batch_size)
+        n_events = round(self.event_replay_fraction * batch_size)
+        if n_events:
+            self._draw_before_events(rows[:n_events], env_indices[:n_events])
+        return rows, env_indices
+
+    def _draw_before_events(self, rows: np.ndarray, env_indices: np.ndarray) -> None:
+        """
+        Draw again, in place, rows whose targets see a measurement change: a measurement among those
+        that changed in the stored rows, one of its changes, then a row of the same episode at most
+        ``max(future_steps) - 1`` rows before it. Left as drawn when no measurement changed.
+        """
+        changed = np.flatnonzero(self.change_counts)
+        if not len(changed):
+            return
+        measurement = changed[np.random.randint(len(changed), size=len(rows))]
+        nth_change = self.change_starts[measurement] + np.random.randint(self.change_counts[measurement])
+        change = self.change_positions[measurement, nth_change % self.change_positions.shape[1]]
+        change_rows, env_indices[:] = np.divmod(change, self.n_envs)
+        # A change's targets start up to max(future_steps) - 1 rows before it, within its episode
+        # and within what is still stored (when full, the oldest row is at self.pos)
+        stored_before = (change_rows - self.pos) % self.buffer_size if self.full else change_rows
+        reach = np.minimum(np.minimum(self.episode_steps[change_rows, env_indices], stored_before), self.future_steps[-1] - 1)
+        rows[:] = (change_rows - np.random.randint(reach + 1)) % self.buffer_size

@@ -2,6 +2,8 @@
 
 from typing import Any
 
+import torch as th
+
 
 class StepSchedule:
     """
@@ -40,3 +42,19 @@ def refuse_owned_kwargs(kwargs: dict[str, Any] | None, kwargs_name: str, owned: 
     for key in owned:
         if key in given:
             raise ValueError(f"Pass {key} to the algorithm itself, not in {kwargs_name} (got {given[key]!r} there).")
+
+
+def masked_mse_loss(taken: th.Tensor, scaled_targets: th.Tensor, mask: th.Tensor) -> th.Tensor:
+    """
+    Mean squared error of the predictions for the actions taken, over the unmasked targets. Extra
+    dimensions between the batch and the offsets (copies of the predictor) are averaged each on
+    its own, then summed: each copy learns as one DFP would.
+
+    :param taken: (batch, *copies, n_future_steps, n_measurements), in scaled units
+    :param scaled_targets: the targets divided by the measurement scales, broadcastable to ``taken``
+    :param mask: (batch, *copies, n_future_steps), broadcastable to ``taken`` without its last dimension
+    """
+    squared_errors = th.where(mask[..., None], (taken - scaled_targets) ** 2, 0.0)
+    mask = mask.expand(taken.shape[:-1])
+    counts = mask.sum(dim=(0, mask.dim() - 1)).clamp(min=1) * taken.shape[-1]
+    return (squared_errors.sum(dim=(0, -2, -1)) / counts).sum()

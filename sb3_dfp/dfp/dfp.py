@@ -11,53 +11,41 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule, TensorDict
-from stable_baselines3.common.utils import FloatSchedule, LinearSchedule, obs_as_tensor
-from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
-from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
+from stable_baselines3.common.utils import FloatSchedule, LinearSchedule, obs_as_tensor, polyak_update
+from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_dfp.common.buffers import MultiHorizonReplayBuffer, MultiHorizonReplayBufferSamples
-from sb3_dfp.common.contract import (
+from sb3_dfp.common.buffers import EventReplayBuffer, MultiHorizonReplayBuffer, MultiHorizonReplayBufferSamples
+from sb3_dfp.common.contract import MEASUREMENTS_KEY, check_env
+from sb3_dfp.common.exploration import HeldRandomActions, epsilon_greedy
+from sb3_dfp.common.parameters import (
     DEFAULT_FUTURE_STEPS,
-    DFP_KEYS,
-    GOAL_KEY,
-    MEASUREMENTS_KEY,
+    DEFAULT_MEASUREMENT_INPUT_SCALE,
+    DEFAULT_TEMPORAL_COEFFICIENTS,
     as_float,
     as_int,
     check_future_steps,
-    check_measurement_space,
-    check_observation,
+    check_scales,
+    check_temporal_coefficients,
 )
-from sb3_dfp.common.utils import StepSchedule, refuse_owned_kwargs
+from sb3_dfp.common.policies import BaseDFPPolicy
+from sb3_dfp.common.utils import StepSchedule, masked_mse_loss, refuse_owned_kwargs
 from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward
-from sb3_dfp.dfp.policies import (
-    DEFAULT_TEMPORAL_COEFFICIENTS,
-    CnnPolicy,
-    DFPPolicy,
-    MlpPolicy,
-    MultiInputPolicy,
-    goal_objective,
-)
+from sb3_dfp.dfp.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 SelfDFP = TypeVar("SelfDFP", bound="DFP")
 
-
-def bootstrap_splits(future_steps: Sequence[int]) -> tuple[tuple[int, int, int], ...]:
-    """
-    How bootstrapped targets split the offsets: for each offset ``k`` that is the sum ``i + j`` of two
-    offsets, the indices of ``k``, ``i`` and ``j`` with ``i`` the largest (the longest Monte Carlo part).
-
-    :param future_steps: the offsets, strictly increasing
-    :return: (offset index, first part's index, rest's index) per offset that splits
-    """
-    index = {step: n for n, step in enumerate(future_steps)}
-    splits = []
-    for n, step in enumerate(future_steps):
-        firsts = [first for first in future_steps[:n] if step - first in index]
-        if firsts:
-            first = max(firsts)
-            splits.append((n, index[first], index[step - first]))
-    return tuple(splits)
+# The integer hyperparameters and their smallest values, and the hyperparameters in [0, 1]
+INTEGER_PARAMETERS = dict(
+    batch_size=1, buffer_size=1, learning_starts=0, gradient_steps=-1, min_horizon=1, exploration_max_duration=1
+)
+FRACTION_PARAMETERS = (
+    "lr_decay_fraction",
+    "exploration_fraction",
+    "exploration_initial_eps",
+    "exploration_final_eps",
+    "event_replay_fraction",
+)
 
 
 class DFP(OffPolicyAlgorithm):
@@ -72,70 +60,36 @@ class DFP(OffPolicyAlgorithm):
 
     The observation must be a Dict with ``measurements`` and ``goal`` (see ``MeasurementWrapper``);
     a plain gymnasium env or VecEnv is wrapped to use its cumulative reward as the only measurement.
-    Integer and float parameters may come as YAML gives them (``1e5``, "1e-4"); the hyperparameters
-    are checked when the model is set up, so values given to ``load`` are checked and applied alike.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
     :param env: The environment to learn from (if registered in Gym, can be str)
-    :param learning_rate: The learning rate; a float is decayed once by ``lr_decay_factor``
-        after ``lr_decay_fraction`` of the training, a callable of the progress remaining
-        (from 1 to 0) is used as it is
+    :param learning_rate: The learning rate: a float decays by ``lr_decay_factor``, a schedule is used as it is
     :param buffer_size: size of the replay buffer
     :param learning_starts: how many steps of the model to collect transitions for before learning starts
     :param batch_size: Minibatch size for each gradient update
-    :param train_freq: Update the model every ``train_freq`` steps. Alternatively pass a tuple of frequency and unit
-        like ``(5, "step")`` or ``(2, "episode")``.
-    :param gradient_steps: How many gradient steps to do after each rollout
-        (-1: as many as steps done in the environment during the rollout)
+    :param train_freq: Update the model every ``train_freq`` steps, or a tuple such as ``(2, "episode")``
+    :param gradient_steps: How many gradient steps to do after each rollout (-1: as many as env steps)
     :param future_steps: The offsets ``k`` (in steps) at which the changes ``m[t + k] - m[t]`` are predicted
-    :param temporal_coefficients: The weight of each offset in the objective (zero for auxiliary
-        offsets, which are still trained), or a preset name: "thesis", "last" or "uniform"
-    :param measurement_scales: Per-measurement scales of the changes: the targets are divided by
-        them before the loss; the goal weights act on the scaled predictions
-    :param measurement_input_scales: Per-measurement scales of the levels: the measurement module
-        reads the measurements divided by them (default: 100, the DFP paper's input normalisation,
-        which keeps counters that grow all episode small inputs; give the measurements' own
-        ranges where they are the state, as in MountainCar)
+    :param temporal_coefficients: The weight of each offset in the objective, or "thesis", "last", "uniform"
+    :param measurement_scales: Per-measurement scales the targets are divided by (default 1)
+    :param measurement_input_scales: Per-measurement scales the measurement module divides its input by (default 100)
     :param min_horizon: Minimum number of remaining steps in its episode for a transition to be sampled
     :param lr_decay_factor: Factor applied once to a float learning rate (1 for a constant one)
     :param lr_decay_fraction: Fraction of the training after which the learning rate decays
     :param exploration_fraction: fraction of entire training period over which the exploration rate is reduced
     :param exploration_initial_eps: initial value of random action probability
     :param exploration_final_eps: final value of random action probability
-    :param exploration_duration: The longest a random action is held while collecting: an env that
-        explores (probability ``exploration_rate``, when it holds no random action) takes one random
-        action for a number of steps drawn from a zeta distribution of exponent 2 truncated at this
-        value, then acts by the policy again (temporally-extended epsilon-greedy, Dabney et al., 2021,
-        https://arxiv.org/abs/2006.01782). 1 is the paper's epsilon-greedy; ``predict()`` (stateless) always
-        uses it
-    :param bootstrapped_target_weight: The weight ``w`` of bootstrapped targets. An offset ``k`` that is
-        the sum of two offsets, ``k = i + j`` (``i`` the largest such), gets the target
-        ``(1 - w) (m[t + k] - m[t]) + w (m[t + i] - m[t] + p_j)``, where ``p_j`` is the predicted change
-        over ``j`` steps of the greedy action at ``t + i`` (when ``t + i`` is within the episode): after
-        the first ``i`` steps the targets follow the policy being learned instead of the exploring one
-        that collected the data. 0 is the paper's Monte Carlo targets; the other offsets keep theirs
-    :param event_replay_fraction: The share of each batch drawn among the transitions whose targets
-        see a measurement change, split evenly between the measurements that changed in the buffer
-        (see ``MultiHorizonReplayBuffer``): a goal reached a few times in the whole buffer is learned
-        from as often as a common one. 0 is the paper's uniform replay
-    :param weight_averaging_tau: The soft update coefficient of the acting weights: after every
-        gradient step they move this fraction of the way to the trained weights (an exponential moving
-        average; Nikishin et al., 2018, https://arxiv.org/abs/1806.01626, "weight averaging"). They
-        are what ``predict()`` and ``predict_future()`` use (evaluation, test time); collecting
-        uses the trained weights. A greedy policy read off one snapshot of weights can loop where
-        its predictions err by more than the actions' small margins, and the errors change from one
-        snapshot to the next; the average's are smaller. 1 (the paper's): the trained weights act
+    :param exploration_max_duration: The longest a random action is held while collecting (1: epsilon-greedy)
+    :param event_replay_fraction: The share of each batch drawn before measurement changes (``EventReplayBuffer``)
+    :param weight_averaging_tau: The soft update coefficient of the acting weights (1: the trained weights act)
     :param replay_buffer_class: Replay buffer class to use (a ``MultiHorizonReplayBuffer``)
     :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation
-        (for instance ``mask_after_termination=True`` for the DFP paper's targets)
-    :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
-        the reported success rate, mean episode length, and mean reward over
+    :param stats_window_size: Window size for the rollout logging, in episodes
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
     :param policy_kwargs: additional arguments to be passed to the policy on creation (layer sizes...)
     :param verbose: the verbosity level: 0 no output, 1 info, 2 debug
     :param seed: Seed for the pseudo random generators
-    :param device: Device (cpu, cuda, ...) on which the code should be run.
-        Setting it to auto, the code will be run on the GPU if possible.
+    :param device: Device (cpu, cuda, ...) on which the code should be run ("auto": the GPU if possible)
     :param _init_setup_model: Whether or not to build the network at the creation of the instance
     """
 
@@ -146,31 +100,19 @@ class DFP(OffPolicyAlgorithm):
     }
     # Entries of policy_kwargs and replay_buffer_kwargs that the algorithm's own parameters set
     owned_policy_kwargs: ClassVar[tuple[str, ...]] = (
-        "n_future_steps",
-        "temporal_coefficients",
-        "measurement_scales",
-        "measurement_input_scales",
-    )
-    owned_replay_buffer_kwargs: ClassVar[tuple[str, ...]] = (
-        "future_steps",
-        "min_horizon",
-        "later_steps",
-        "event_replay_fraction",
-    )
-    # Whether the policy is an ensemble: DFP and EnsembleDFP refuse each other's policies (and files)
-    ensemble: ClassVar[bool] = False
-    # Hyperparameters that fix the network's shape: load() checks them against the saved model
-    network_shape_parameters: ClassVar[tuple[str, ...]] = ("future_steps",)
+        "temporal_coefficients", "measurement_scales", "measurement_input_scales", "weight_averaging"
+    )  # fmt: skip
+    owned_replay_buffer_kwargs: ClassVar[tuple[str, ...]] = ("future_steps", "min_horizon", "event_replay_fraction")
+    # Hyperparameters that fix the saved policy's shape: load() checks them against the saved model
+    network_shape_parameters: ClassVar[tuple[str, ...]] = ("future_steps", "weight_averaging_tau")
     # Linear schedule will be defined in `_setup_model()`
     exploration_schedule: Schedule
-    policy: DFPPolicy
-    # The exponential moving average of the policy's weights (weight_averaging_tau < 1)
-    averaged_policy: AveragedModel | None
+    policy: BaseDFPPolicy
     replay_buffer: MultiHorizonReplayBuffer
 
     def __init__(
         self,
-        policy: str | type[DFPPolicy],
+        policy: str | type[BaseDFPPolicy],
         env: GymEnv | str | None,
         learning_rate: float | Schedule = 1e-4,
         buffer_size: int = 20_000,
@@ -188,8 +130,7 @@ class DFP(OffPolicyAlgorithm):
         exploration_fraction: float = 0.5,
         exploration_initial_eps: float = 1.0,
         exploration_final_eps: float = 0.15,
-        exploration_duration: int = 1,
-        bootstrapped_target_weight: float = 0.0,
+        exploration_max_duration: int = 1,
         event_replay_fraction: float = 0.0,
         weight_averaging_tau: float = 1.0,
         replay_buffer_class: type[MultiHorizonReplayBuffer] | None = None,
@@ -208,11 +149,11 @@ class DFP(OffPolicyAlgorithm):
             # Resolved here: DFP's own MlpPolicy reads Dict observations, which SB3 refuses for "MlpPolicy"
             policy = self._get_policy_from_name(policy)  # type: ignore[assignment]
         assert not isinstance(policy, str)
-        if not issubclass(policy, DFPPolicy) or policy.ensemble != self.ensemble:
-            owner = "EnsembleDFP" if getattr(policy, "ensemble", False) else "DFP"
+        own_policy = self.policy_aliases["MlpPolicy"]
+        if not issubclass(policy, own_policy):
             raise ValueError(
-                f"{type(self).__name__} cannot use {policy.__name__}, a policy of {owner}: a model saved by {owner} "
-                f"loads with {owner}.load()."
+                f"{type(self).__name__} cannot use {policy.__name__}, which is no {own_policy.__name__}: a model saved by "
+                "another algorithm loads with that algorithm's load() (DFP.load, EnsembleDFP.load)."
             )
         refuse_owned_kwargs(policy_kwargs, "policy_kwargs", self.owned_policy_kwargs)
         refuse_owned_kwargs(replay_buffer_kwargs, "replay_buffer_kwargs", self.owned_replay_buffer_kwargs)
@@ -227,7 +168,7 @@ class DFP(OffPolicyAlgorithm):
             train_freq=train_freq,
             gradient_steps=gradient_steps,
             action_noise=None,
-            replay_buffer_class=replay_buffer_class or MultiHorizonReplayBuffer,
+            replay_buffer_class=replay_buffer_class,
             replay_buffer_kwargs=replay_buffer_kwargs,
             policy_kwargs=policy_kwargs,
             stats_window_size=stats_window_size,
@@ -240,7 +181,6 @@ class DFP(OffPolicyAlgorithm):
             support_multi_env=True,
         )
         self.future_steps = future_steps
-        # Checked by the policy (presets resolved, one value per offset or measurement, finite)
         self.temporal_coefficients = temporal_coefficients
         self.measurement_scales = measurement_scales
         self.measurement_input_scales = measurement_input_scales
@@ -250,15 +190,13 @@ class DFP(OffPolicyAlgorithm):
         self.exploration_initial_eps = exploration_initial_eps
         self.exploration_final_eps = exploration_final_eps
         self.exploration_fraction = exploration_fraction
-        self.exploration_duration = exploration_duration
-        self.bootstrapped_target_weight = bootstrapped_target_weight
+        self.exploration_max_duration = exploration_max_duration
         self.event_replay_fraction = event_replay_fraction
         self.weight_averaging_tau = weight_averaging_tau
         # "epsilon" for the epsilon-greedy exploration
         self.exploration_rate = 0.0
-        # Per env: the random action being held and for how many more steps (exploration_duration > 1)
-        self._held_actions = np.zeros(0, dtype=np.int64)
-        self._held_steps = np.zeros(0, dtype=np.int64)
+        # Per env, the random actions held while collecting (exploration_max_duration > 1)
+        self._held_random_actions: HeldRandomActions | None = None
 
         if _init_setup_model:
             self._setup_model()
@@ -273,17 +211,7 @@ class DFP(OffPolicyAlgorithm):
                 stacklevel=2,
             )
             env = VecCumulativeReward(env) if isinstance(env, VecEnv) else MeasurementWrapper(env)
-        check_measurement_space(env.observation_space)
-        vec_normalize = unwrap_vec_normalize(env) if isinstance(env, VecEnv) else None
-        if vec_normalize is not None and vec_normalize.norm_obs:
-            normalized = [key for key in DFP_KEYS if key in (vec_normalize.norm_obs_keys or [])]
-            if normalized:
-                raise ValueError(
-                    f"VecNormalize normalises {normalized}: the goal must reach the policy unchanged and the targets "
-                    "are the measurements' own changes. Normalise the other keys only: "
-                    "VecNormalize(venv, norm_obs_keys=['observation']), or in an RL Zoo file "
-                    "normalize: \"dict(norm_obs_keys=['observation'])\" (or norm_obs=False)."
-                )
+        check_env(env)
         return BaseAlgorithm._wrap_env(env, verbose, monitor_wrapper)
 
     def _setup_lr_schedule(self) -> None:
@@ -296,58 +224,54 @@ class DFP(OffPolicyAlgorithm):
 
     def _check_hyperparameters(self) -> None:
         """
-        Check the hyperparameters and give them their canonical types. Run when the model is set up,
-        so that values given to ``load`` (and so by the RL Zoo's ``-i``) are checked and applied
-        exactly like the constructor's.
+        Check the hyperparameters and give them their canonical types, once, where they enter: when
+        the model is set up, so that values given to ``load`` (the RL Zoo's ``-i``) are checked too.
+        The buffer and the policy trust them.
         """
+        n_measurements = int(self.observation_space[MEASUREMENTS_KEY].shape[0])  # type: ignore[index]
         self.future_steps = check_future_steps(self.future_steps)
-        self.batch_size = as_int("batch_size", self.batch_size, minimum=1)
-        self.buffer_size = as_int("buffer_size", self.buffer_size, minimum=1)
-        self.learning_starts = as_int("learning_starts", self.learning_starts, minimum=0)
-        self.gradient_steps = as_int("gradient_steps", self.gradient_steps, minimum=-1)
-        self.min_horizon = as_int("min_horizon", self.min_horizon, minimum=1)
-        self.exploration_duration = as_int("exploration_duration", self.exploration_duration, minimum=1)
-        if isinstance(self.train_freq, int | float | str):
-            self.train_freq = as_int("train_freq", self.train_freq, minimum=1)
+        self.temporal_coefficients = check_temporal_coefficients(self.temporal_coefficients, len(self.future_steps))
+        self.measurement_scales = tuple(check_scales("measurement_scales", self.measurement_scales, n_measurements, 1.0))
+        self.measurement_input_scales = tuple(
+            check_scales(
+                "measurement_input_scales", self.measurement_input_scales, n_measurements, DEFAULT_MEASUREMENT_INPUT_SCALE
+            )
+        )
+        for name, minimum in INTEGER_PARAMETERS.items():
+            setattr(self, name, as_int(name, getattr(self, name), minimum=minimum))
         if not callable(self.learning_rate):
             # (0 is allowed: the RL Zoo's enjoy loads a model with learning_rate=0)
             self.learning_rate = as_float("learning_rate", self.learning_rate, low=0.0)
         self.lr_decay_factor = as_float("lr_decay_factor", self.lr_decay_factor, low=0.0, high=1.0, low_open=True)
-        for name in (
-            "lr_decay_fraction",
-            "exploration_fraction",
-            "exploration_initial_eps",
-            "exploration_final_eps",
-            "bootstrapped_target_weight",
-            "event_replay_fraction",
-        ):
+        for name in FRACTION_PARAMETERS:
             setattr(self, name, as_float(name, getattr(self, name), low=0.0, high=1.0))
         self.weight_averaging_tau = as_float(
             "weight_averaging_tau (1 for no averaging)", self.weight_averaging_tau, low=0.0, high=1.0, low_open=True
         )
-        self._bootstrap_splits = bootstrap_splits(self.future_steps) if self.bootstrapped_target_weight > 0 else ()
-        if self.bootstrapped_target_weight > 0 and not self._bootstrap_splits:
+        if self.replay_buffer_class is None:
+            self.replay_buffer_class = EventReplayBuffer if self.event_replay_fraction > 0 else MultiHorizonReplayBuffer
+        events = issubclass(self.replay_buffer_class, EventReplayBuffer)
+        if events != (self.event_replay_fraction > 0):
             raise ValueError(
-                f"bootstrapped_target_weight={self.bootstrapped_target_weight} needs an offset that is the sum of two "
-                f"offsets, and future_steps={self.future_steps} has none: add one (e.g. [1, 2, 4, 8, 16, 32]) or use 0."
+                f"event_replay_fraction={self.event_replay_fraction} and replay_buffer_class="
+                f"{self.replay_buffer_class.__name__} disagree: the event replay needs an EventReplayBuffer, which "
+                "needs event_replay_fraction > 0. Give the fraction alone and the buffer follows (a loaded model "
+                "keeps its saved buffer class: give load() the replay_buffer_class too)."
             )
 
     def _owned_policy_kwargs(self) -> dict[str, Any]:
         return dict(
-            n_future_steps=len(self.future_steps),
             temporal_coefficients=self.temporal_coefficients,
             measurement_scales=self.measurement_scales,
             measurement_input_scales=self.measurement_input_scales,
+            weight_averaging=self.weight_averaging_tau < 1.0,
         )
 
     def _owned_replay_buffer_kwargs(self) -> dict[str, Any]:
-        later_steps = sorted({self.future_steps[first] for _, first, _ in self._bootstrap_splits})
-        return dict(
-            future_steps=self.future_steps,
-            min_horizon=self.min_horizon,
-            later_steps=later_steps,
-            event_replay_fraction=self.event_replay_fraction,
-        )
+        owned: dict[str, Any] = dict(future_steps=self.future_steps, min_horizon=self.min_horizon)
+        if self.event_replay_fraction > 0:
+            owned["event_replay_fraction"] = self.event_replay_fraction
+        return owned
 
     def _setup_model(self) -> None:
         self._check_hyperparameters()
@@ -360,38 +284,18 @@ class DFP(OffPolicyAlgorithm):
             super()._setup_model()
         finally:
             self.policy_kwargs, self.replay_buffer_kwargs = given_policy_kwargs, given_replay_buffer_kwargs
-        # The policy checked them: keep its canonical values
-        self.temporal_coefficients = tuple(self.policy.temporal_coefficients)
-        self.measurement_scales = tuple(self.policy.measurement_scales)
-        self.measurement_input_scales = tuple(self.policy.measurement_input_scales)
         self.exploration_schedule = LinearSchedule(
             self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
         )
-        self.averaged_policy = None
-        if self.weight_averaging_tau < 1.0:
-            decay = 1.0 - self.weight_averaging_tau
-            self.averaged_policy = AveragedModel(self.policy, multi_avg_fn=get_ema_multi_avg_fn(decay))
-        # For _targets(): the splits' columns, and where each first part is among the buffer's later steps
-        # (their distinct values, in increasing order)
-        offset, first, rest = np.array(self._bootstrap_splits, dtype=np.int64).reshape(-1, 3).T
-        later_index = np.searchsorted(np.unique(first), first)
-        self._bootstrap_index = tuple(
-            th.as_tensor(column, device=self.device) for column in (offset, first, rest, later_index)
-        )
 
     @classmethod
-    def _check_load_overrides(cls, saved: dict[str, Any], overrides: dict[str, Any]) -> None:
-        """
-        Refuse values given to ``load`` that would change the saved network's shape.
-
-        :param saved: the saved model's data
-        :param overrides: the keyword arguments given to ``load``
-        """
-        if "future_steps" in overrides and len(check_future_steps(overrides["future_steps"])) != len(saved["future_steps"]):
-            raise ValueError(
-                f"The saved network predicts {len(saved['future_steps'])} future steps ({saved['future_steps']}), "
-                f"got future_steps={overrides['future_steps']} at load: keep their number, or train a new model."
-            )
+    def _saved_policy_shape(cls, hyperparameters: dict[str, Any]) -> dict[str, Any]:
+        """What of the hyperparameters fixes the shape of the saved policy's weights (load() keeps it)."""
+        tau = as_float("weight_averaging_tau", hyperparameters["weight_averaging_tau"], low=0.0, high=1.0, low_open=True)
+        return {
+            "the number of future_steps": len(check_future_steps(hyperparameters["future_steps"])),
+            "weight averaging (weight_averaging_tau < 1)": tau < 1.0,
+        }
 
     @classmethod
     def load(
@@ -406,8 +310,8 @@ class DFP(OffPolicyAlgorithm):
     ) -> SelfDFP:
         """
         See SB3's ``load()``. Hyperparameters given as ``kwargs`` are checked and applied to the policy
-        and the replay buffer like the constructor's; those that would change the network's shape
-        (``network_shape_parameters``) are refused.
+        and the replay buffer like the constructor's; those that would change the saved network's
+        shape are refused.
         """
         if set(kwargs) & set(cls.network_shape_parameters):
             start = path.tell() if isinstance(path, io.BufferedIOBase) else 0
@@ -415,7 +319,14 @@ class DFP(OffPolicyAlgorithm):
             if isinstance(path, io.BufferedIOBase):
                 path.seek(start)
             assert saved is not None
-            cls._check_load_overrides(saved, kwargs)
+            saved_shape, given_shape = cls._saved_policy_shape(saved), cls._saved_policy_shape({**saved, **kwargs})
+            changed = [name for name in saved_shape if saved_shape[name] != given_shape[name]]
+            if changed:
+                raise ValueError(
+                    f"The values given to load() change {' and '.join(changed)} of the saved network (saved: "
+                    f"{[saved_shape[name] for name in changed]}, given: {[given_shape[name] for name in changed]}): "
+                    "keep them, or train a new model."
+                )
         return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     def _setup_learn(
@@ -429,10 +340,13 @@ class DFP(OffPolicyAlgorithm):
         if self.replay_buffer is not None and (reset_num_timesteps or self._last_obs is None):
             # The envs are about to be reset: the stored episodes end here
             self.replay_buffer.truncate_last_trajectory()
-        if reset_num_timesteps or self._last_obs is None or len(self._held_steps) != self.n_envs:
+        if reset_num_timesteps or self._last_obs is None or self._held_random_actions is None:
             # New episodes: no random action is held
-            self._held_actions = np.zeros(self.n_envs, dtype=np.int64)
-            self._held_steps = np.zeros(self.n_envs, dtype=np.int64)
+            n_actions = int(self.action_space.n)  # type: ignore[attr-defined]
+            held = self.exploration_max_duration > 1
+            self._held_random_actions = (
+                HeldRandomActions(self.n_envs, n_actions, self.exploration_max_duration) if held else None
+            )
         return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
 
     def load_replay_buffer(
@@ -450,27 +364,20 @@ class DFP(OffPolicyAlgorithm):
         super().load_replay_buffer(path, truncate_last_traj)
         if not isinstance(self.replay_buffer, MultiHorizonReplayBuffer):
             raise ValueError(f"DFP needs a MultiHorizonReplayBuffer, the file holds a {type(self.replay_buffer).__name__}.")
-        if not hasattr(self.replay_buffer, "rows_to_episode_end"):
-            raise ValueError("The replay buffer was saved by sb3-dfp 0.1.0 before its episode bookkeeping: collect a new one.")
         if self.replay_buffer.n_envs != self.n_envs:
             raise ValueError(
                 f"The replay buffer was collected with {self.replay_buffer.n_envs} envs, the model has {self.n_envs}: "
                 "load it into a model with as many envs (its rows hold one transition per env)."
             )
-        # Which later observations to sample is the model's choice (bootstrapped targets), not the data's;
-        # buffers saved before later_steps existed have none
-        self.replay_buffer.later_steps = tuple(self._owned_replay_buffer_kwargs()["later_steps"])
-        # So is the event replay, but it needs the measurement changes of every stored row. Buffers
-        # saved before the change index (sb3-dfp 0.1.0) may have stopped recording them: they keep none
-        if not hasattr(self.replay_buffer, "change_positions"):
-            self.replay_buffer.reset_change_records(record=False)
-        if self.event_replay_fraction and not self.replay_buffer.records_changes:
+        if isinstance(self.replay_buffer, EventReplayBuffer):
+            # Which share of the batch the events take is the model's choice; the buffer's records are the data's
+            self.replay_buffer.event_replay_fraction = self.event_replay_fraction
+        elif self.event_replay_fraction > 0:
             raise ValueError(
-                f"event_replay_fraction={self.event_replay_fraction} needs a replay buffer that recorded its measurement "
-                "changes, and this one has no records (collected with event_replay_fraction=0, or saved by an older "
-                "sb3-dfp): collect a new one, or load it into a model with event_replay_fraction=0."
+                f"event_replay_fraction={self.event_replay_fraction} needs an EventReplayBuffer, which records the "
+                f"measurement changes of every row it stores, and the file holds a {type(self.replay_buffer).__name__}: "
+                "collect a new one, or load it into a model with event_replay_fraction=0."
             )
-        self.replay_buffer.event_replay_fraction = self.event_replay_fraction
         if truncate_last_traj:
             self.replay_buffer.truncate_last_trajectory()
 
@@ -500,9 +407,8 @@ class DFP(OffPolicyAlgorithm):
             if terminal_observation is not None:
                 next_measurements[env_index] = terminal_observation[MEASUREMENTS_KEY]
         replay_buffer.add(self._last_original_obs, {MEASUREMENTS_KEY: next_measurements}, buffer_action, reward_, dones, infos)
-        if self.exploration_duration > 1:
-            # A held random action ends with its episode
-            self._held_steps[dones] = 0
+        if self._held_random_actions is not None:
+            self._held_random_actions.end_episodes(dones)
         self._last_obs = new_obs
         if self._vec_normalize_env is not None:
             self._last_original_obs = new_original_obs
@@ -511,9 +417,6 @@ class DFP(OffPolicyAlgorithm):
         """Update the exploration rate, after each step in the environment."""
         self.exploration_rate = self.exploration_schedule(self._current_progress_remaining)
         self.logger.record("rollout/exploration_rate", self.exploration_rate)
-
-    def _sample_replay(self, batch_size: int) -> MultiHorizonReplayBufferSamples:
-        return self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
 
     def _prediction_loss(
         self, replay_data: MultiHorizonReplayBufferSamples, with_statistics: bool = True
@@ -525,45 +428,7 @@ class DFP(OffPolicyAlgorithm):
         """
         predictions = self.policy(replay_data.observations)
         taken = predictions[th.arange(len(predictions)), replay_data.actions.long().flatten()]
-        return self._masked_mse(taken, self._targets(replay_data), replay_data.target_mask), {}
-
-    def _targets(self, replay_data: MultiHorizonReplayBufferSamples) -> th.Tensor:
-        """
-        The raw targets of a batch: the buffer's Monte Carlo ones, with the bootstrapped ones mixed
-        in at the offsets of ``_bootstrap_splits`` (``bootstrapped_target_weight > 0``).
-        """
-        if not self._bootstrap_splits:
-            return replay_data.targets
-        assert replay_data.later_observations is not None and replay_data.later_mask is not None
-        offset, first, rest, later_index = self._bootstrap_index
-        batch_size, n_later = replay_data.later_mask.shape
-        later = {key: value.flatten(0, 1) for key, value in replay_data.later_observations.items()}
-        with th.no_grad():
-            predictions = self.policy(later)
-            greedy = goal_objective(predictions, later[GOAL_KEY].float(), self.policy.temporal).argmax(dim=1)
-            greedy_predictions = predictions[th.arange(len(predictions)), greedy] * self.policy.scales
-        greedy_predictions = greedy_predictions.view(batch_size, n_later, *greedy_predictions.shape[1:])
-        targets = replay_data.targets.clone()
-        bootstrapped = targets[:, first] + greedy_predictions[:, later_index, rest]
-        weight = self.bootstrapped_target_weight
-        mixed = (1 - weight) * targets[:, offset] + weight * bootstrapped
-        targets[:, offset] = th.where(replay_data.later_mask[:, later_index, None], mixed, targets[:, offset])
-        return targets
-
-    def _masked_mse(self, taken: th.Tensor, targets: th.Tensor, mask: th.Tensor) -> th.Tensor:
-        """
-        Mean squared error of the predictions for the actions taken, over the unmasked targets, in
-        scaled units. Extra dimensions between the batch and the offsets (copies of the predictor)
-        are averaged each on its own, then summed: each copy learns as one DFP would.
-
-        :param taken: (batch, *copies, n_future_steps, n_measurements)
-        :param targets: raw targets, broadcastable to ``taken``
-        :param mask: (batch, *copies, n_future_steps), broadcastable to ``taken`` without its last dimension
-        """
-        squared_errors = th.where(mask[..., None], (taken - targets / self.policy.scales) ** 2, 0.0)
-        mask = mask.expand(taken.shape[:-1])
-        counts = mask.sum(dim=(0, mask.dim() - 1)).clamp(min=1) * taken.shape[-1]
-        return (squared_errors.sum(dim=(0, -2, -1)) / counts).sum()
+        return masked_mse_loss(taken, replay_data.targets / self.policy.measurement_scales, replay_data.target_mask), {}
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         # Switch to train mode (this affects batch norm / dropout)
@@ -573,16 +438,18 @@ class DFP(OffPolicyAlgorithm):
 
         losses, statistics = [], {}
         for step in range(gradient_steps):
-            last_step = step == gradient_steps - 1
-            loss, step_statistics = self._prediction_loss(self._sample_replay(batch_size), with_statistics=last_step)
+            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            loss, step_statistics = self._prediction_loss(replay_data, with_statistics=step == gradient_steps - 1)
             losses.append(loss.item())
             statistics.update(step_statistics)
 
             self.policy.optimizer.zero_grad()
             loss.backward()
             self.policy.optimizer.step()
-            if self.averaged_policy is not None:
-                self.averaged_policy.update_parameters(self.policy)
+            if self.policy.averaged_network is not None:
+                polyak_update(
+                    self.policy.network.parameters(), self.policy.averaged_network.parameters(), self.weight_averaging_tau
+                )
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
@@ -598,7 +465,7 @@ class DFP(OffPolicyAlgorithm):
         deterministic: bool = False,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """
-        Get the action from an observation: the goal-weighted argmax of the ``acting_policy``'s
+        Get the action from an observation: the goal-weighted argmax of the acting weights'
         predictions, with the goal read from the observation. Unless ``deterministic``, each env
         takes a random action with probability ``exploration_rate`` (epsilon-greedy, as during ``learn``).
 
@@ -608,30 +475,17 @@ class DFP(OffPolicyAlgorithm):
         :param deterministic: Whether or not to return deterministic actions.
         :return: the model's action and the next hidden state (None)
         """
-        policy = self.acting_policy
+        actions, state = self.policy.predict(observation, state, episode_start, deterministic)
         if deterministic or self.exploration_rate == 0.0:
-            return policy.predict(observation, state, episode_start, deterministic)
-        check_observation(observation, policy.observation_space)
-        assert isinstance(observation, dict)
-        vectorized = policy.is_vectorized_observation(observation)
-        n_batch = len(observation[MEASUREMENTS_KEY]) if vectorized else 1
+            return actions, state
+        n_actions = int(self.action_space.n)  # type: ignore[attr-defined]
+        return epsilon_greedy(self.exploration_rate, n_actions, actions.size, lambda: actions.reshape(-1)).reshape(
+            actions.shape
+        ), state
 
-        def policy_actions() -> np.ndarray:
-            return np.reshape(policy.predict(observation, state, episode_start, deterministic)[0], n_batch)
-
-        actions = self._epsilon_greedy(n_batch, policy_actions)
-        return (actions if vectorized else actions[0]), state
-
-    def _epsilon_greedy(self, n_batch: int, policy_actions: Callable[[], np.ndarray]) -> np.ndarray:
-        """Each of ``n_batch`` rows takes a random action with probability ``exploration_rate``, the others the policy's."""
-        if self.exploration_rate == 0.0:
-            return policy_actions()
-        explore = np.random.rand(n_batch) < self.exploration_rate
-        random_actions = np.random.randint(int(self.action_space.n), size=n_batch)  # type: ignore[attr-defined]
-        if explore.all():
-            # No need for a forward pass
-            return random_actions
-        return np.where(explore, random_actions, policy_actions())
+    def _collect_actions(self, observation: PyTorchObs) -> th.Tensor:
+        """The policy's actions while collecting, before epsilon-greedy (EnsembleDFP adds its goal-directed episodes)."""
+        return self.policy.collect_actions(observation)
 
     def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
         if self.num_timesteps < learning_starts:
@@ -645,53 +499,23 @@ class DFP(OffPolicyAlgorithm):
             self.policy.set_training_mode(False)
             # (inference mode skips the autograd bookkeeping no_grad still does: 10-20% of acting's cost)
             with th.inference_mode():
-                return self.policy._predict(obs_as_tensor(observation, self.device), deterministic=False).cpu().numpy()
+                return self._collect_actions(obs_as_tensor(observation, self.device)).cpu().numpy()
 
-        if self.exploration_duration == 1:
-            actions = self._epsilon_greedy(n_envs, policy_actions)
+        if self._held_random_actions is not None:
+            actions = self._held_random_actions(self.exploration_rate, policy_actions)
         else:
-            actions = self._temporally_extended_epsilon_greedy(policy_actions)
+            actions = epsilon_greedy(self.exploration_rate, int(self.action_space.n), n_envs, policy_actions)  # type: ignore[attr-defined]
         return actions, actions
-
-    def _temporally_extended_epsilon_greedy(self, policy_actions: Callable[[], np.ndarray]) -> np.ndarray:
-        """
-        Each env that holds no random action starts holding one with probability ``exploration_rate``,
-        for a duration n in [1, ``exploration_duration``] with P(n) proportional to 1 / n^2; the envs
-        holding one take it, the others the policy's action.
-        """
-        starting = (self._held_steps == 0) & (np.random.rand(self.n_envs) < self.exploration_rate)
-        n_starting = int(starting.sum())
-        if n_starting:
-            durations = np.arange(1, self.exploration_duration + 1)
-            probabilities = 1.0 / durations**2
-            self._held_steps[starting] = np.random.choice(durations, size=n_starting, p=probabilities / probabilities.sum())
-            self._held_actions[starting] = np.random.randint(int(self.action_space.n), size=n_starting)  # type: ignore[attr-defined]
-        holding = self._held_steps > 0
-        self._held_steps[holding] -= 1
-        if holding.all():
-            return self._held_actions.copy()
-        return np.where(holding, self._held_actions, policy_actions())
 
     def predict_future(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """
         Predicted changes of every measurement, in measurement units, for every action.
 
         :param observation: a dict observation, of one env or of a VecEnv
-        :return: the ``acting_policy``'s predictions, shape (n_envs, n_actions, len(future_steps),
+        :return: the acting weights' predictions, shape (n_envs, n_actions, len(future_steps),
             n_measurements), without the first dimension for the observation of a single env
         """
-        return self._in_measurement_units(observation, self.acting_policy)
-
-    @property
-    def acting_policy(self) -> DFPPolicy:
-        """
-        The policy that ``predict()`` acts with: the averaged weights (``weight_averaging_tau`` < 1)
-        once a gradient step has made them, else the trained ones (``policy``).
-        """
-        if self.averaged_policy is None or self.averaged_policy.n_averaged == 0:
-            return self.policy
-        assert isinstance(self.averaged_policy.module, DFPPolicy)
-        return self.averaged_policy.module
+        return self._in_measurement_units(observation, lambda obs: self.policy(obs, self.policy.acting_network))
 
     def _in_measurement_units(
         self, observation: dict[str, np.ndarray], predict: Callable[[PyTorchObs], th.Tensor]
@@ -699,7 +523,7 @@ class DFP(OffPolicyAlgorithm):
         """``predict``'s (scaled) predictions for an observation, in measurement units, as a numpy array."""
         obs_tensor, vectorized = self.policy.obs_to_tensor(observation)
         with th.no_grad():
-            predictions_in_units = (predict(obs_tensor) * self.policy.scales).cpu().numpy()
+            predictions_in_units = (predict(obs_tensor) * self.policy.measurement_scales).cpu().numpy()
         return predictions_in_units if vectorized else predictions_in_units[0]
 
     def learn(
@@ -711,9 +535,7 @@ class DFP(OffPolicyAlgorithm):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfDFP:
-        """
-        See SB3's ``learn()``; the tensorboard run is named after the class unless ``tb_log_name`` is given.
-        """
+        """See SB3's ``learn()``; the tensorboard run is named after the class unless ``tb_log_name`` is given."""
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,
@@ -724,41 +546,5 @@ class DFP(OffPolicyAlgorithm):
         )
 
     def _excluded_save_params(self) -> list[str]:
-        # The held random actions belong to the episodes being collected, which a saved model does not keep;
-        # the bootstrap's splits are recomputed from future_steps at load
-        return [
-            *super()._excluded_save_params(),
-            "_held_actions",
-            "_held_steps",
-            "_bootstrap_splits",
-            "_bootstrap_index",
-            "averaged_policy",
-        ]
-
-    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
-        averaged = [] if self.averaged_policy is None else ["averaged_policy"]
-        return ["policy", "policy.optimizer", *averaged], []
-
-    def set_parameters(
-        self,
-        load_path_or_dict: str | TensorDict,
-        exact_match: bool = True,
-        device: th.device | str = "auto",
-    ) -> None:
-        """
-        See SB3's ``set_parameters()``. Parameters saved with weight averaging load into a model without
-        it (the trained weights act), and those saved without into a model with it (the average starts
-        from the loaded weights at the next gradient step; until then they act).
-        """
-        if isinstance(load_path_or_dict, dict):
-            loaded: TensorDict | None = load_path_or_dict
-        else:
-            _, loaded, _ = load_from_zip_file(load_path_or_dict, load_data=False, device=device)
-        assert loaded is not None
-        # (state dicts by object name, as SB3 stores them)
-        params: dict[str, Any] = dict(loaded)
-        if self.averaged_policy is None:
-            params.pop("averaged_policy", None)
-        elif "averaged_policy" not in params:
-            params["averaged_policy"] = {**self.averaged_policy.state_dict(), "n_averaged": th.tensor(0)}
-        super().set_parameters(params, exact_match, device)
+        # The held random actions belong to the episodes being collected, which a saved model does not keep
+        return [*super()._excluded_save_params(), "_held_random_actions"]

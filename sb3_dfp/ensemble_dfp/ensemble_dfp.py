@@ -1,46 +1,38 @@
+from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, Schedule
 
 from sb3_dfp.common.buffers import MultiHorizonReplayBuffer, MultiHorizonReplayBufferSamples
-from sb3_dfp.common.contract import as_float, as_int, check_choice
+from sb3_dfp.common.parameters import DEFAULT_FUTURE_STEPS, DEFAULT_TEMPORAL_COEFFICIENTS, as_float, as_int
+from sb3_dfp.common.utils import masked_mse_loss
 from sb3_dfp.dfp.dfp import DFP
-from sb3_dfp.ensemble_dfp.buffers import BootstrapReplayBuffer, BootstrapReplayBufferSamples
-from sb3_dfp.ensemble_dfp.policies import EXPLORATION_SCORES, CnnPolicy, EnsembleDFPPolicy, MlpPolicy, MultiInputPolicy
+from sb3_dfp.ensemble_dfp.policies import CnnPolicy, EnsembleDFPPolicy, MlpPolicy, MultiInputPolicy
 
 
 class EnsembleDFP(DFP):
     """
     Ensemble-DFP: DFP whose expectation and action streams are replicated ``ensemble_size`` times
-    (the input modules are shared). While training it is purely exploratory: it takes the action
-    whose future the members disagree on most (see :func:`~sb3_dfp.most_uncertain_action`), with
-    epsilon-greedy on top; at inference it uses the members' mean prediction and DFP's goal argmax.
+    (the input modules are shared). While training it takes the action whose future the members
+    disagree on most (see :func:`~sb3_dfp.most_uncertain_action`), with epsilon-greedy on top; at
+    inference it uses the members' mean prediction and DFP's goal argmax.
 
     From the thesis "Solving Long Term Planning Problems with Direct Future Prediction"
     (University of Oslo, 2021), section 3.2; DFP: https://arxiv.org/abs/1611.01779
 
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
+    :param env: The environment to learn from (if registered in Gym, can be str)
     :param ensemble_size: number of members
     :param min_prediction_scale: the thesis' v_l: an action's member predictions are divided by their
         largest absolute value unless it is below this threshold (near-zero predictions are noise)
-    :param uncertainty_exploration: explore by the most uncertain action (the thesis); if False,
-        by the ordinary goal-directed policy, to compare the two
-    :param exploration_score: how the uncertainty is measured: ``"thesis"`` (the variance of all the
-        members' normalised predictions, with v_l) or ``"disagreement"`` (the members' variance per
-        output, in scaled units), see :func:`~sb3_dfp.ensemble_dfp.policies.exploration_scores`
-    :param goal_directed_episodes: the fraction of training episodes (drawn per env when an episode
-        starts) that act for their goal, as DFP does (goal argmax, epsilon-greedy), instead of
-        exploring by uncertainty; 0, the thesis, explores in every episode. Once the members predict a
-        rare measurement change, these episodes go back for it, so it is met again and kept in the data
-    :param uncertainty_exploration_fraction: the fraction of the training (of ``total_timesteps``)
-        whose episodes may explore by uncertainty; every episode that starts after it acts for its
-        goal, so that the data the final predictions learn from is the greedy policy's own (DFP's
-        predictions are of the behaviour's future). 1.0, the thesis, explores until the end
-    :param bootstrap: give each member its own share of the data (a ``BootstrapReplayBuffer``: a
-        mask per stored transition and member, Bernoulli(0.5), or ``bootstrap_probability`` in
-        ``replay_buffer_kwargs``); the batches are still shared
-    :param kwargs: every parameter of :class:`~sb3_dfp.DFP`
+    :param goal_directed_probability: the probability that a training episode (drawn per env when
+        it starts) acts for its goal, as DFP does, instead of exploring by uncertainty (0: the thesis)
+    :param uncertainty_exploration_end: the fraction of the training after which every episode
+        that starts acts for its goal (1: the thesis, exploring until the end)
+    :param kwargs: see :class:`~sb3_dfp.DFP`, whose parameters follow here in the same order
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
@@ -49,39 +41,83 @@ class EnsembleDFP(DFP):
         "MultiInputPolicy": MultiInputPolicy,
     }
     policy: EnsembleDFPPolicy
-    owned_policy_kwargs = (
-        *DFP.owned_policy_kwargs,
-        "ensemble_size",
-        "min_prediction_scale",
-        "uncertainty_exploration",
-        "exploration_score",
-    )
-    owned_replay_buffer_kwargs = (*DFP.owned_replay_buffer_kwargs, "n_members")
-    ensemble = True
+    owned_policy_kwargs = (*DFP.owned_policy_kwargs, "ensemble_size", "min_prediction_scale")
     network_shape_parameters = (*DFP.network_shape_parameters, "ensemble_size")
 
     def __init__(
         self,
         policy: str | type[EnsembleDFPPolicy],
-        env: Any,
+        env: GymEnv | str | None,
         ensemble_size: int = 5,
         min_prediction_scale: float = 0.05,
-        uncertainty_exploration: bool = True,
-        exploration_score: str = "thesis",
-        goal_directed_episodes: float = 0.0,
-        uncertainty_exploration_fraction: float = 1.0,
-        bootstrap: bool = False,
+        goal_directed_probability: float = 0.0,
+        uncertainty_exploration_end: float = 1.0,
+        learning_rate: float | Schedule = 1e-4,
+        buffer_size: int = 20_000,
+        learning_starts: int = 1000,
+        batch_size: int = 64,
+        train_freq: int | tuple[int, str] = 4,
+        gradient_steps: int = 1,
+        future_steps: Sequence[int] = DEFAULT_FUTURE_STEPS,
+        temporal_coefficients: Sequence[float] | str = DEFAULT_TEMPORAL_COEFFICIENTS,
+        measurement_scales: Sequence[float] | None = None,
+        measurement_input_scales: Sequence[float] | None = None,
+        min_horizon: int = 1,
+        lr_decay_factor: float = 0.2,
+        lr_decay_fraction: float = 0.5,
+        exploration_fraction: float = 0.5,
+        exploration_initial_eps: float = 1.0,
+        exploration_final_eps: float = 0.15,
+        exploration_max_duration: int = 1,
+        event_replay_fraction: float = 0.0,
+        weight_averaging_tau: float = 1.0,
+        replay_buffer_class: type[MultiHorizonReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
         _init_setup_model: bool = True,
-        **kwargs: Any,
     ):
-        super().__init__(policy, env, _init_setup_model=False, **kwargs)
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            future_steps=future_steps,
+            temporal_coefficients=temporal_coefficients,
+            measurement_scales=measurement_scales,
+            measurement_input_scales=measurement_input_scales,
+            min_horizon=min_horizon,
+            lr_decay_factor=lr_decay_factor,
+            lr_decay_fraction=lr_decay_fraction,
+            exploration_fraction=exploration_fraction,
+            exploration_initial_eps=exploration_initial_eps,
+            exploration_final_eps=exploration_final_eps,
+            exploration_max_duration=exploration_max_duration,
+            event_replay_fraction=event_replay_fraction,
+            weight_averaging_tau=weight_averaging_tau,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
         self.ensemble_size = ensemble_size
         self.min_prediction_scale = min_prediction_scale
-        self.uncertainty_exploration = uncertainty_exploration
-        self.exploration_score = exploration_score
-        self.goal_directed_episodes = goal_directed_episodes
-        self.uncertainty_exploration_fraction = uncertainty_exploration_fraction
-        self.bootstrap = bootstrap
+        self.goal_directed_probability = goal_directed_probability
+        self.uncertainty_exploration_end = uncertainty_exploration_end
+        # Per env: whether its current training episode acts for its goal
         self._goal_directed_envs: np.ndarray | None = None
         if _init_setup_model:
             self._setup_model()
@@ -90,41 +126,23 @@ class EnsembleDFP(DFP):
         super()._check_hyperparameters()
         self.ensemble_size = as_int("ensemble_size (use DFP for a single predictor)", self.ensemble_size, minimum=2)
         self.min_prediction_scale = as_float("min_prediction_scale (v_l)", self.min_prediction_scale, low=0.0)
-        self.exploration_score = check_choice("exploration_score", self.exploration_score, EXPLORATION_SCORES)
-        self.goal_directed_episodes = as_float("goal_directed_episodes", self.goal_directed_episodes, low=0.0, high=1.0)
-        self.uncertainty_exploration_fraction = as_float(
-            "uncertainty_exploration_fraction", self.uncertainty_exploration_fraction, low=0.0, high=1.0
+        self.goal_directed_probability = as_float(
+            "goal_directed_probability", self.goal_directed_probability, low=0.0, high=1.0
         )
-        if self.bootstrap and not issubclass(self.replay_buffer_class, BootstrapReplayBuffer):  # type: ignore[arg-type]
-            if self.replay_buffer_class is not MultiHorizonReplayBuffer:
-                raise ValueError(
-                    f"bootstrap=True needs a BootstrapReplayBuffer (or a subclass), got {self.replay_buffer_class}."
-                )
-            self.replay_buffer_class = BootstrapReplayBuffer
+        self.uncertainty_exploration_end = as_float(
+            "uncertainty_exploration_end", self.uncertainty_exploration_end, low=0.0, high=1.0
+        )
 
     def _owned_policy_kwargs(self) -> dict[str, Any]:
         return dict(
             super()._owned_policy_kwargs(),
             ensemble_size=self.ensemble_size,
             min_prediction_scale=self.min_prediction_scale,
-            uncertainty_exploration=self.uncertainty_exploration,
-            exploration_score=self.exploration_score,
         )
 
-    def _owned_replay_buffer_kwargs(self) -> dict[str, Any]:
-        owned = super()._owned_replay_buffer_kwargs()
-        if issubclass(self.replay_buffer_class, BootstrapReplayBuffer):  # type: ignore[arg-type]
-            owned["n_members"] = self.ensemble_size
-        return owned
-
     @classmethod
-    def _check_load_overrides(cls, saved: dict[str, Any], overrides: dict[str, Any]) -> None:
-        super()._check_load_overrides(saved, overrides)
-        if "ensemble_size" in overrides and overrides["ensemble_size"] != saved["ensemble_size"]:
-            raise ValueError(
-                f"The saved network has {saved['ensemble_size']} members, got ensemble_size={overrides['ensemble_size']} "
-                "at load: keep it, or train a new model."
-            )
+    def _saved_policy_shape(cls, hyperparameters: dict[str, Any]) -> dict[str, Any]:
+        return {**super()._saved_policy_shape(hyperparameters), "the number of members": hyperparameters["ensemble_size"]}
 
     def _setup_learn(self, total_timesteps: int, *args: Any, **kwargs: Any) -> tuple[int, Any]:
         result = super()._setup_learn(total_timesteps, *args, **kwargs)
@@ -132,13 +150,8 @@ class EnsembleDFP(DFP):
             self._goal_directed_envs = self._draw_goal_directed(self.n_envs)
         return result
 
-    def _sample_action(self, *args: Any, **kwargs: Any) -> tuple[np.ndarray, np.ndarray]:
-        # The policy reads which envs are in a goal-directed episode for this one call
-        self.policy.goal_directed_rows = self._goal_directed_envs
-        try:
-            return super()._sample_action(*args, **kwargs)
-        finally:
-            self.policy.goal_directed_rows = None
+    def _collect_actions(self, observation: PyTorchObs) -> th.Tensor:
+        return self.policy.collect_actions(observation, goal_directed=self._goal_directed_envs)
 
     def _store_transition(
         self,
@@ -155,22 +168,20 @@ class EnsembleDFP(DFP):
 
     def _draw_goal_directed(self, n_episodes: int) -> np.ndarray:
         """Which of ``n_episodes`` starting now act for their goal instead of exploring by uncertainty."""
-        exploring = 1.0 - self._current_progress_remaining <= self.uncertainty_exploration_fraction
-        # The draw is made either way, so that a run's random stream does not depend on the fraction
+        exploring = 1.0 - self._current_progress_remaining <= self.uncertainty_exploration_end
+        # The draw is made either way, so that a run's random stream does not depend on the cut-off
         draws = np.random.rand(n_episodes)
-        return draws < self.goal_directed_episodes if exploring else np.ones(n_episodes, dtype=bool)
+        return draws < self.goal_directed_probability if exploring else np.ones(n_episodes, dtype=bool)
 
     def _prediction_loss(
         self, replay_data: MultiHorizonReplayBufferSamples, with_statistics: bool = True
     ) -> tuple[th.Tensor, dict[str, float]]:
-        # One shared batch; each member learns as one DFP would (on its own share with bootstrap)
+        # One shared batch; each member learns as one DFP would
         predictions = self.policy.member_predictions(replay_data.observations)
         index = replay_data.actions.long().view(-1, 1, 1, 1, 1).expand(-1, self.ensemble_size, 1, *predictions.shape[3:])
         taken = predictions.gather(2, index).squeeze(2)
-        mask = replay_data.target_mask.unsqueeze(1)
-        if self.bootstrap and isinstance(replay_data, BootstrapReplayBufferSamples):
-            mask = mask & replay_data.member_mask.unsqueeze(2)
-        loss = self._masked_mse(taken, self._targets(replay_data).unsqueeze(1), mask)
+        scaled_targets = replay_data.targets.unsqueeze(1) / self.policy.measurement_scales
+        loss = masked_mse_loss(taken, scaled_targets, replay_data.target_mask.unsqueeze(1))
         if not with_statistics:
             return loss, {}
         # The members' disagreement on the same states, in scaled units: it fades as they learn
@@ -179,7 +190,7 @@ class EnsembleDFP(DFP):
     def predict_member_futures(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """
         Every member's predicted changes of the measurements, in measurement units, with the trained
-        weights (those that explore while collecting, also with weight averaging).
+        weights (those that explore while collecting).
 
         :param observation: a dict observation, of one env or of a VecEnv
         :return: shape (n_envs, ensemble_size, n_actions, len(future_steps), n_measurements),
