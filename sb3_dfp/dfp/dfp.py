@@ -447,9 +447,9 @@ class DFP(OffPolicyAlgorithm):
             loss.backward()
             self.policy.optimizer.step()
             if self.policy.averaged_network is not None:
-                polyak_update(
-                    self.policy.network.parameters(), self.policy.averaged_network.parameters(), self.weight_averaging_tau
-                )
+                # The average starts from the first trained weights, not from the random initial ones
+                tau = 1.0 if self._n_updates + step == 0 else self.weight_averaging_tau
+                polyak_update(self.policy.network.parameters(), self.policy.averaged_network.parameters(), tau)
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
