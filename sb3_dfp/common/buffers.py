@@ -109,11 +109,15 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
                 "Make the measurement function return finite values (clip them or replace NaN)."
             )
         row = self.pos
+        self._index_row(row, measurements, next_measurements)
         super().add(obs, next_obs, action, reward, done, infos)
         self.rows_to_episode_end[row] = -1
         self._episode_lengths += 1
         if done.any():
             self._end_episodes(row, np.flatnonzero(done))
+
+    def _index_row(self, row: int, measurements: np.ndarray, next_measurements: np.ndarray) -> None:
+        """Called by ``add()`` before it writes ``row``: for subclasses that index what they store."""
 
     def _end_episodes(self, last_row: int, env_indices: np.ndarray) -> None:
         """Record that the episodes of ``env_indices`` end at ``last_row``, for each of their stored rows."""
@@ -266,21 +270,9 @@ class EventReplayBuffer(MultiHorizonReplayBuffer):
         self.change_starts = np.zeros(n_measurements, dtype=np.int64)
         self.change_counts = np.zeros(n_measurements, dtype=np.int64)
 
-    def add(  # type: ignore[override]
-        self,
-        obs: dict[str, np.ndarray],
-        next_obs: dict[str, np.ndarray],
-        action: np.ndarray,
-        reward: np.ndarray,
-        done: np.ndarray,
-        infos: list[dict[str, Any]],
-    ) -> None:
-        # Recorded at the row being written, before the parent moves the position on
-        self._record_changes(self.pos, (next_obs[MEASUREMENTS_KEY] != obs[MEASUREMENTS_KEY]).T)
-        super().add(obs, next_obs, action, reward, done, infos)
-
-    def _record_changes(self, row: int, changed: np.ndarray) -> None:
-        """Record which measurements (rows of ``changed``) the transitions written at ``row`` change, per env."""
+    def _index_row(self, row: int, measurements: np.ndarray, next_measurements: np.ndarray) -> None:
+        """Record which measurements the transitions about to be written at ``row`` change, per env."""
+        changed = (next_measurements != measurements).T
         capacity = self.change_positions.shape[1]
         if self.full and self.measurement_changes[:, row].any():
             overwritten = self.measurement_changes[:, row].sum(axis=1)
