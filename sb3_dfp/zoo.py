@@ -17,7 +17,6 @@ import importlib
 import inspect
 import os
 import sys
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 from unittest import mock
@@ -107,33 +106,6 @@ def _with_default_config(original_init: Any) -> Any:
     return init
 
 
-def _with_dfp_learning_rate(original_preprocess: Callable[..., tuple[Any, ...]]) -> Any:
-    """
-    Make the zoo hand DFP and EnsembleDFP a numeric learning rate as the float it is: the zoo
-    wraps it in a constant schedule, which DFP would use as it is, silently dropping its decay
-    (``lr_decay_factor`` after ``lr_decay_fraction``). A learning rate written ``1e-4`` in YAML
-    (a string for YAML 1.1, which the zoo would split as a schedule name and die on) is read as the
-    number it is, for every algorithm.
-    """
-
-    @functools.wraps(original_preprocess)
-    def preprocess(self: Any, hyperparams: dict[str, Any]) -> tuple[Any, ...]:
-        learning_rate = hyperparams.get("learning_rate")
-        if isinstance(learning_rate, str):
-            try:
-                learning_rate = hyperparams["learning_rate"] = float(learning_rate)
-            except ValueError:
-                pass  # a schedule such as "lin_1e-4": the zoo's own
-        if self.algo not in ALGORITHMS or not isinstance(learning_rate, (int, float)):
-            return original_preprocess(self, hyperparams)
-        others = {key: value for key, value in hyperparams.items() if key != "learning_rate"}
-        processed, *wrappers = original_preprocess(self, others)
-        return ({**processed, "learning_rate": float(learning_rate)}, *wrappers)
-
-    preprocess.sb3_dfp_learning_rate = True  # type: ignore[attr-defined]
-    return preprocess
-
-
 def heartbeat_storage(url: str) -> optuna.storages.RDBStorage:
     """
     An RDB storage (PostgreSQL, MySQL, SQLite URL) whose workers record heartbeats, so that the
@@ -149,14 +121,15 @@ def heartbeat_storage(url: str) -> optuna.storages.RDBStorage:
 
 def _with_heartbeat(original_optimization: Any) -> Any:
     """
-    Give ``ExperimentManager.hyperparameters_optimization`` a heartbeat storage for an RDB URL (the zoo
-    passes the URL on as a string), and fail the stale trials before the zoo counts the trials left
+    Give ``ExperimentManager.hyperparameters_optimization`` of DFP and EnsembleDFP (other algorithms
+    run as the zoo has them) a heartbeat storage for an RDB URL (the zoo passes the URL on as a
+    string), and fail the stale trials before the zoo counts the trials left
     to run (``--max-total-trials`` counts RUNNING ones).
     """
 
     @functools.wraps(original_optimization)
     def optimization(self: Any) -> None:
-        if self.storage is None or self.storage.endswith(".log"):
+        if self.algo not in ALGORITHMS or self.storage is None or self.storage.endswith(".log"):
             return original_optimization(self)
         storage = heartbeat_storage(self.storage)
         create_study = optuna.create_study
@@ -173,21 +146,6 @@ def _with_heartbeat(original_optimization: Any) -> Any:
     return optimization
 
 
-def _act_greedily(command: str) -> None:
-    """
-    ``enjoy`` and ``record_video`` act greedily for the zoo's own off-policy algorithms (a list
-    local to them); do the same for DFP and EnsembleDFP, whose non-greedy actions are the training
-    phase's (epsilon-greedy, and the most uncertain action), unless ``--stochastic`` is given.
-
-    :param command: the zoo command being run ("train", "enjoy"...)
-    """
-    arguments = sys.argv[1:]
-    algo = arguments[arguments.index("--algo") + 1] if "--algo" in arguments[:-1] else None
-    if command in ("enjoy", "record_video") and algo in ALGORITHMS:
-        if "--stochastic" not in arguments and "--deterministic" not in arguments:
-            sys.argv.append("--deterministic")
-
-
 def register() -> None:
     """Register DFP and EnsembleDFP with the RL Zoo: algorithms, Optuna samplers and converters, hyperparameter files."""
     import rl_zoo3.exp_manager
@@ -200,13 +158,8 @@ def register() -> None:
     manager = rl_zoo3.exp_manager.ExperimentManager
     if not getattr(manager.__init__, "sb3_dfp_default_config", False):
         manager.__init__ = _with_default_config(manager.__init__)  # type: ignore[method-assign]
-    if not getattr(manager._preprocess_hyperparams, "sb3_dfp_learning_rate", False):
-        manager._preprocess_hyperparams = _with_dfp_learning_rate(manager._preprocess_hyperparams)  # type: ignore[method-assign]
     if not getattr(manager.hyperparameters_optimization, "sb3_dfp_heartbeat", False):
         manager.hyperparameters_optimization = _with_heartbeat(manager.hyperparameters_optimization)  # type: ignore[method-assign]
-    # ``python -m rl_zoo3.<command>``: the module being run
-    module = sys.orig_argv[sys.orig_argv.index("-m") + 1] if "-m" in sys.orig_argv[:-1] else ""
-    _act_greedily(module.removeprefix("rl_zoo3."))
 
 
 def main() -> None:
@@ -215,7 +168,6 @@ def main() -> None:
     command = sys.argv[1]
     sys.argv = [f"rl_zoo3.{command}", *sys.argv[2:]]
     register()
-    _act_greedily(command)
     getattr(importlib.import_module(f"rl_zoo3.{command}"), command)()
 
 

@@ -63,7 +63,6 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         min_horizon: int = 1,
         mask_after_termination: bool = False,
     ):
-        self.future_steps = tuple(future_steps)
         super().__init__(
             buffer_size,
             observation_space,
@@ -76,12 +75,20 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
         # Targets only need the measurements of the next observations: drop the other arrays
         # (their zero pages were never written, so this frees them before they cost memory)
         self.next_observations = {MEASUREMENTS_KEY: self.next_observations[MEASUREMENTS_KEY]}
-        self.min_horizon = min_horizon
+        self.set_targets(future_steps, min_horizon, mask_after_termination)
         # Episode bookkeeping per env, as SB3's HerReplayBuffer keeps it: for every row, how many
         # rows after it its episode's last row is (-1 while the episode is open), written when the
         # episode ends, so that sampling needs no look-ahead over the stored dones
         self.rows_to_episode_end = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int32)
         self._episode_lengths = np.zeros(self.n_envs, dtype=np.int64)
+
+    def set_targets(self, future_steps: Sequence[int], min_horizon: int, mask_after_termination: bool) -> None:
+        """
+        How targets are drawn from the stored rows (they are computed at sample time, so a buffer serves
+        any offsets): see the constructor's parameters. A model sets its own on a buffer it loads.
+        """
+        self.future_steps = tuple(future_steps)
+        self.min_horizon = min_horizon
         self.mask_after_termination = mask_after_termination
         # Episode ends further than this from a sampled row are reported this far: past every
         # offset and min_horizon, which is all the targets need

@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.preprocessing import is_image_space
 from stable_baselines3.common.type_aliases import GymEnv
-from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecFrameStack, unwrap_vec_normalize
 
 from sb3_dfp.common.parameters import as_finite_vector
 
@@ -57,9 +57,20 @@ def check_measurement_space(observation_space: spaces.Space) -> int:
 
 def check_env(env: GymEnv) -> None:
     """
-    Check an env given to a model: its observation space follows DFP's contract, and no
-    ``VecNormalize`` rescales the goal or the measurements.
+    Check an env given to a model: its observation space follows DFP's contract, and no VecEnv
+    wrapper changes the goal or the measurements (``VecNormalize`` of them, ``VecFrameStack``).
     """
+    wrapper = env
+    while isinstance(wrapper, VecEnvWrapper):
+        if isinstance(wrapper, VecFrameStack):
+            raise ValueError(
+                "VecFrameStack stacks every key of a Dict observation, the goal and the measurements too (the model "
+                "would read stacked goals, and the zero padding at episode starts would make jumps in the targets). "
+                "Stack the env's own observation before DFP's keys are added: MeasurementWrapper("
+                "gymnasium.wrappers.FrameStackObservation(env, 4), ...), or in an RL Zoo file an env_wrapper entry "
+                "(not frame_stack)."
+            )
+        wrapper = wrapper.venv
     check_measurement_space(env.observation_space)
     vec_normalize = unwrap_vec_normalize(env) if isinstance(env, VecEnv) else None
     if vec_normalize is not None and vec_normalize.norm_obs:

@@ -11,7 +11,6 @@ from typing import Any
 import numpy as np
 
 DEFAULT_FUTURE_STEPS = (1, 2, 4, 8, 16, 32)
-DEFAULT_TEMPORAL_COEFFICIENTS = (0.0, 0.0, 0.0, 0.5, 0.5, 1.0)
 TEMPORAL_PRESETS = ("thesis", "last", "uniform")
 # The DFP paper feeds the measurements as x / 100 (apart from the targets' scales): a counter
 # that grows all episode stays a small input, so its levels never seen early in training do not

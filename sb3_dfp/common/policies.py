@@ -16,6 +16,9 @@ from torch import nn
 from sb3_dfp.common.contract import GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY, check_observation
 from sb3_dfp.common.torch_layers import DFPCnn, DFPLeakyReLU, DFPNetwork, PredictionStreams
 
+# The DFP paper's Adam settings, the default of the policies' Adam
+PAPER_ADAM_KWARGS: dict[str, Any] = dict(betas=(0.95, 0.999), eps=1e-4, fused=True)
+
 
 def goal_objective(predictions: th.Tensor, goal: th.Tensor, temporal_coefficients: th.Tensor) -> th.Tensor:
     """
@@ -60,7 +63,7 @@ class BaseDFPPolicy(BasePolicy):
     :param features_extractor_kwargs: Keyword arguments to pass to the features extractor
     :param normalize_images: Whether to divide images by 255
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
-    :param optimizer_kwargs: Keyword arguments of the optimizer (default for Adam: the DFP paper's)
+    :param optimizer_kwargs: Keyword arguments of the optimizer (for Adam: on top of the DFP paper's settings)
     :param net_arch: not used: DFP's layers are set by the four ``*_arch`` parameters
     """
 
@@ -108,9 +111,9 @@ class BaseDFPPolicy(BasePolicy):
         if not normalize_images and issubclass(features_extractor_class, DFPCnn | CombinedExtractor):
             # As SB3's own policies do: float images are then accepted as they are
             features_extractor_kwargs.setdefault("normalized_image", True)
-        if optimizer_kwargs is None and optimizer_class is th.optim.Adam:
-            # The DFP paper's Adam; the fused kernel is about 3x faster on CPU
-            optimizer_kwargs = dict(betas=(0.95, 0.999), eps=1e-4, fused=True)
+        if optimizer_class is th.optim.Adam:
+            # The DFP paper's Adam (the fused kernel is about 3x faster on CPU), with the given kwargs on top
+            optimizer_kwargs = {**PAPER_ADAM_KWARGS, **(optimizer_kwargs or {})}
         super().__init__(
             observation_space,
             action_space,

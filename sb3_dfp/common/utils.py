@@ -5,30 +5,6 @@ from typing import Any
 import torch as th
 
 
-class StepSchedule:
-    """
-    A learning rate that is multiplied by ``decay_factor`` once, after ``decay_fraction``
-    of the training (the thesis: x0.2 at half of the training steps). Picklable.
-
-    :param initial_value: value at the start of training
-    :param decay_factor: multiplier applied once
-    :param decay_fraction: fraction of the training after which the value decays
-    """
-
-    def __init__(self, initial_value: float, decay_factor: float, decay_fraction: float) -> None:
-        self.initial_value = initial_value
-        self.decay_factor = decay_factor
-        self.decay_fraction = decay_fraction
-
-    def __call__(self, progress_remaining: float) -> float:
-        if 1.0 - progress_remaining >= self.decay_fraction:
-            return self.initial_value * self.decay_factor
-        return self.initial_value
-
-    def __repr__(self) -> str:
-        return f"StepSchedule({self.initial_value}, decay_factor={self.decay_factor}, decay_fraction={self.decay_fraction})"
-
-
 def refuse_owned_kwargs(kwargs: dict[str, Any] | None, kwargs_name: str, owned: tuple[str, ...]) -> None:
     """
     Refuse entries of ``kwargs`` that an algorithm's own parameters decide (one of the two values

@@ -1,5 +1,7 @@
 """Gymnasium wrappers that turn an env into DFP's dict observation."""
 
+import copy
+import importlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from typing import Any, SupportsFloat
@@ -54,6 +56,33 @@ class CumulativeReward(Measure):
         return np.array([self.episode_return])
 
 
+def own_measure(measure: MeasureFunction | str | type[Measure] | None) -> MeasureFunction:
+    """
+    The measure a wrapper measures with: the cumulative reward by default; a function as it is; its
+    own copy of a :class:`Measure`, which keeps state within an episode (a VecEnv's envs may be given
+    one instance); what an import path (``"package.module:name"`` or ``"package.module.name"``)
+    names, a :class:`Measure` class instantiated.
+
+    :param measure: as given to :class:`MeasurementWrapper`
+    """
+    if isinstance(measure, str):
+        module_name, _, name = measure.rpartition(":") if ":" in measure else measure.rpartition(".")
+        try:
+            measure = getattr(importlib.import_module(module_name), name)
+        except (ImportError, AttributeError, ValueError) as error:
+            raise ValueError(
+                f"measure={measure!r} is no importable measure ({error}): give 'package.module:function' or "
+                "'package.module.MeasureClass', importable where the env is made."
+            ) from None
+    if isinstance(measure, type) and issubclass(measure, Measure):
+        return measure()
+    if measure is None:
+        return CumulativeReward()
+    if not callable(measure):
+        raise TypeError(f"measure must be a function of (observation, reward, info) or a Measure, got {measure!r}.")
+    return copy.deepcopy(measure) if isinstance(measure, Measure) else measure
+
+
 class MeasurementWrapper(gym.Wrapper):
     """
     Give an env DFP's dict observation: ``measurements`` (a few scalars whose future changes DFP
@@ -62,10 +91,15 @@ class MeasurementWrapper(gym.Wrapper):
 
     :param env: the env to wrap
     :param measure: a function of ``(observation, reward, info)`` giving the measurements, or a
-        :class:`Measure` (which is reset at each episode start). Default: the cumulative reward.
+        :class:`Measure` (which is reset at each episode start; each wrapper measures with its own
+        copy, so one instance given to several envs keeps one state per env), or the import path of
+        either (``"package.module:name"`` or ``"package.module.name"``, as an RL Zoo file can give
+        it; a :class:`Measure` class is instantiated). Default: the cumulative reward.
     :param n_measurements: how many measurements ``measure`` returns (read from a :class:`Measure`)
-    :param goal: the fixed goal, one weight per measurement (default: all ones)
-    :param goal_space: draw a new goal for every episode instead, uniformly from [0, 1] ("pos")
+    :param goal: the fixed goal, one weight per measurement (default: all ones). A goal given
+        fixes the goal even where ``goal_space`` is set too, so that a goal chosen at test time (the
+        RL Zoo's ``--env-kwargs goal:[1.0,0.0]``) replaces the training's goal space
+    :param goal_space: draw a new goal for every episode instead (unless ``goal`` is given), uniformly from [0, 1] ("pos")
         or [-1, 1] ("pos-neg") per measurement (goal-agnostic training, as in the thesis), or as a
         unit vector whose direction is uniform over those of [0, 1]^n ("pos-sphere") or of
         [-1, 1]^n ("pos-neg-sphere"): only a goal's direction decides the greedy action, and
@@ -80,7 +114,7 @@ class MeasurementWrapper(gym.Wrapper):
     def __init__(
         self,
         env: gym.Env,
-        measure: MeasureFunction | None = None,
+        measure: MeasureFunction | str | type[Measure] | None = None,
         n_measurements: int | None = None,
         goal: Sequence[float] | np.ndarray | None = None,
         goal_space: str | None = None,
@@ -88,7 +122,7 @@ class MeasurementWrapper(gym.Wrapper):
         reward_from_goal: bool = False,
     ):
         super().__init__(env)
-        self.measure = CumulativeReward() if measure is None else measure
+        self.measure = own_measure(measure)
         if n_measurements is None:
             n_measurements = getattr(self.measure, "n_measurements", None)
         if n_measurements is None:
@@ -96,7 +130,7 @@ class MeasurementWrapper(gym.Wrapper):
         self.n_measurements = int(n_measurements)
         if goal_space is not None and goal_space not in GOAL_SPACES:
             raise ValueError(f"goal_space must be one of {GOAL_SPACES} or None (a fixed goal), got {goal_space!r}.")
-        self.goal_space = goal_space
+        self.goal_space = goal_space if goal is None else None
         self.goal = check_goal(np.ones(self.n_measurements) if goal is None else goal, self.n_measurements)
         self.keep_observation = keep_observation
         self.reward_from_goal = reward_from_goal
@@ -186,10 +220,21 @@ class VecCumulativeReward(VecEnvWrapper):
         )
         super().__init__(venv, observation_space=observation_space)
         self.episode_returns = np.zeros(self.num_envs, dtype=np.float32)
-        self.goal = np.ones(1, dtype=np.float32)
+        self.goals = np.ones((self.num_envs, 1), dtype=np.float32)
 
-    def _dict_observation(self, observation: Any, returns: np.ndarray) -> dict[str, np.ndarray]:
-        goals = np.broadcast_to(self.goal, (len(returns), 1)).copy()
+    def set_goal(self, goal: Sequence[float] | np.ndarray, indices: Sequence[int] | None = None) -> None:
+        """
+        Fix the goal of the envs (all of them, or ``indices``) from their next observation on.
+
+        :param goal: one weight, for the return
+        :param indices: the envs to change (default: all)
+        """
+        self.goals[slice(None) if indices is None else list(indices)] = check_goal(goal, 1)
+
+    def _dict_observation(
+        self, observation: Any, returns: np.ndarray, env_indices: Any = slice(None)
+    ) -> dict[str, np.ndarray]:
+        goals = self.goals[env_indices].copy()
         return {MEASUREMENTS_KEY: returns[:, None].copy(), GOAL_KEY: goals, OBSERVATION_KEY: observation}
 
     def reset(self) -> VecEnvObs:
@@ -203,7 +248,7 @@ class VecCumulativeReward(VecEnvWrapper):
             # The episode's last observation, which the replay buffer stores as the next one
             if "terminal_observation" in infos[env_index]:
                 last = self._dict_observation(
-                    infos[env_index]["terminal_observation"][None], self.episode_returns[[env_index]]
+                    infos[env_index]["terminal_observation"][None], self.episode_returns[[env_index]], [env_index]
                 )
                 infos[env_index]["terminal_observation"] = {key: value[0] for key, value in last.items()}
         self.episode_returns[dones] = 0.0
@@ -222,6 +267,13 @@ def set_goal(env: gym.Env | VecEnv, goal: Sequence[float] | np.ndarray, indices:
     """
     checked = check_goal(goal, check_measurement_space(env.observation_space))
     if isinstance(env, VecEnv):
-        env.env_method("set_goal", checked, indices=indices)
+        # The measurements may come from a VecEnv wrapper (DFP's default for a VecEnv of plain observations)
+        venv: VecEnv = env
+        while isinstance(venv, VecEnvWrapper) and not isinstance(venv, VecCumulativeReward):
+            venv = venv.venv
+        if isinstance(venv, VecCumulativeReward):
+            venv.set_goal(checked, indices)
+        else:
+            env.env_method("set_goal", checked, indices=indices)
     else:
         env.get_wrapper_attr("set_goal")(checked)

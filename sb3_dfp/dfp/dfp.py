@@ -7,12 +7,13 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.base_class import BaseAlgorithm, maybe_make_env
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.preprocessing import get_obs_shape
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
-from stable_baselines3.common.utils import FloatSchedule, LinearSchedule, obs_as_tensor, polyak_update
+from stable_baselines3.common.utils import LinearSchedule, obs_as_tensor, polyak_update, update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_dfp.common.buffers import EventReplayBuffer, MultiHorizonReplayBuffer, MultiHorizonReplayBufferSamples
@@ -21,7 +22,6 @@ from sb3_dfp.common.exploration import HeldRandomActions, epsilon_greedy
 from sb3_dfp.common.parameters import (
     DEFAULT_FUTURE_STEPS,
     DEFAULT_MEASUREMENT_INPUT_SCALE,
-    DEFAULT_TEMPORAL_COEFFICIENTS,
     as_float,
     as_int,
     check_future_steps,
@@ -29,7 +29,7 @@ from sb3_dfp.common.parameters import (
     check_temporal_coefficients,
 )
 from sb3_dfp.common.policies import BaseDFPPolicy
-from sb3_dfp.common.utils import StepSchedule, masked_mse_loss, refuse_owned_kwargs
+from sb3_dfp.common.utils import masked_mse_loss, refuse_owned_kwargs
 from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward
 from sb3_dfp.dfp.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
@@ -63,14 +63,14 @@ class DFP(OffPolicyAlgorithm):
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
     :param env: The environment to learn from (if registered in Gym, can be str)
-    :param learning_rate: The learning rate: a float decays by ``lr_decay_factor``, a schedule is used as it is
+    :param learning_rate: The learning rate, or a schedule of it (either decays by ``lr_decay_factor``)
     :param buffer_size: size of the replay buffer
     :param learning_starts: how many steps of the model to collect transitions for before learning starts
     :param batch_size: Minibatch size for each gradient update
     :param train_freq: Update the model every ``train_freq`` steps, or a tuple such as ``(2, "episode")``
     :param gradient_steps: How many gradient steps to do after each rollout (-1: as many as env steps)
     :param future_steps: The offsets ``k`` (in steps) at which the changes ``m[t + k] - m[t]`` are predicted
-    :param temporal_coefficients: The weight of each offset in the objective, or "thesis", "last", "uniform"
+    :param temporal_coefficients: The weight of each offset in the objective, or a preset: "thesis", "last", "uniform"
     :param measurement_scales: Per-measurement scales the targets are divided by (default 1)
     :param measurement_input_scales: Per-measurement scales the measurement module divides its input by (default 100)
     :param min_horizon: Minimum number of remaining steps in its episode for a transition to be sampled
@@ -121,7 +121,7 @@ class DFP(OffPolicyAlgorithm):
         train_freq: int | tuple[int, str] = 4,
         gradient_steps: int = 1,
         future_steps: Sequence[int] = DEFAULT_FUTURE_STEPS,
-        temporal_coefficients: Sequence[float] | str = DEFAULT_TEMPORAL_COEFFICIENTS,
+        temporal_coefficients: Sequence[float] | str = "thesis",
         measurement_scales: Sequence[float] | None = None,
         measurement_input_scales: Sequence[float] | None = None,
         min_horizon: int = 1,
@@ -195,6 +195,8 @@ class DFP(OffPolicyAlgorithm):
         self.weight_averaging_tau = weight_averaging_tau
         # "epsilon" for the epsilon-greedy exploration
         self.exploration_rate = 0.0
+        # Whether the learning rate decay applies (once the training passed lr_decay_fraction)
+        self._lr_decayed = False
         # Per env, the random actions held while collecting (exploration_max_duration > 1)
         self._held_random_actions: HeldRandomActions | None = None
 
@@ -214,13 +216,18 @@ class DFP(OffPolicyAlgorithm):
         check_env(env)
         return BaseAlgorithm._wrap_env(env, verbose, monitor_wrapper)
 
-    def _setup_lr_schedule(self) -> None:
-        if callable(self.learning_rate):
-            super()._setup_lr_schedule()
-        else:
-            self.lr_schedule = FloatSchedule(
-                StepSchedule(float(self.learning_rate), self.lr_decay_factor, self.lr_decay_fraction)
-            )
+    def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
+        """
+        The learning rate schedule's value, times ``lr_decay_factor`` once the training has passed
+        ``lr_decay_fraction``: the decay composes with any schedule, and it stays through later
+        ``learn(..., reset_num_timesteps=False)`` calls (SB3's progress restarts with each call).
+        """
+        self._lr_decayed = self._lr_decayed or 1.0 - self._current_progress_remaining >= self.lr_decay_fraction
+        factor = self.lr_decay_factor if self._lr_decayed else 1.0
+        learning_rate = self.lr_schedule(self._current_progress_remaining) * factor
+        self.logger.record("train/learning_rate", learning_rate)
+        for optimizer in optimizers if isinstance(optimizers, list) else [optimizers]:
+            update_learning_rate(optimizer, learning_rate)
 
     def _check_hyperparameters(self) -> None:
         """
@@ -301,7 +308,7 @@ class DFP(OffPolicyAlgorithm):
     def load(
         cls: type[SelfDFP],
         path: str | pathlib.Path | io.BufferedIOBase,
-        env: GymEnv | None = None,
+        env: GymEnv | str | None = None,
         device: th.device | str = "auto",
         custom_objects: dict[str, Any] | None = None,
         print_system_info: bool = False,
@@ -327,6 +334,8 @@ class DFP(OffPolicyAlgorithm):
                     f"{[saved_shape[name] for name in changed]}, given: {[given_shape[name] for name in changed]}): "
                     "keep them, or train a new model."
                 )
+        # As the constructor does, an env id makes the env
+        env = maybe_make_env(env, verbose=0) if isinstance(env, str) else env
         return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     def _setup_learn(
@@ -340,6 +349,8 @@ class DFP(OffPolicyAlgorithm):
         if self.replay_buffer is not None and (reset_num_timesteps or self._last_obs is None):
             # The envs are about to be reset: the stored episodes end here
             self.replay_buffer.truncate_last_trajectory()
+        if reset_num_timesteps:
+            self._lr_decayed = False
         if reset_num_timesteps or self._last_obs is None or self._held_random_actions is None:
             # New episodes: no random action is held
             n_actions = int(self.action_space.n)  # type: ignore[attr-defined]
@@ -362,22 +373,30 @@ class DFP(OffPolicyAlgorithm):
             (set to False to continue them with the same, not reset, envs)
         """
         super().load_replay_buffer(path, truncate_last_traj)
-        if not isinstance(self.replay_buffer, MultiHorizonReplayBuffer):
-            raise ValueError(f"DFP needs a MultiHorizonReplayBuffer, the file holds a {type(self.replay_buffer).__name__}.")
-        if self.replay_buffer.n_envs != self.n_envs:
+        buffer = self.replay_buffer
+        if not isinstance(buffer, MultiHorizonReplayBuffer):
+            raise ValueError(f"DFP needs a MultiHorizonReplayBuffer, the file holds a {type(buffer).__name__}.")
+        # What was stored must be what this model stores; how targets are drawn from it is the model's choice
+        handles_timeouts = self.replay_buffer_kwargs.get("handle_timeout_termination", True)
+        stored, expected = (
+            (buffer.n_envs, buffer.obs_shape, buffer.handle_timeout_termination),
+            (self.n_envs, get_obs_shape(self.observation_space), handles_timeouts),
+        )
+        if stored != expected:
             raise ValueError(
-                f"The replay buffer was collected with {self.replay_buffer.n_envs} envs, the model has {self.n_envs}: "
-                "load it into a model with as many envs (its rows hold one transition per env)."
+                f"The replay buffer holds (n_envs, observation shapes, handle_timeout_termination) {stored}, the model "
+                f"collects {expected}: load it into a model of the same env and as many envs, or collect a new one."
             )
-        if isinstance(self.replay_buffer, EventReplayBuffer):
-            # Which share of the batch the events take is the model's choice; the buffer's records are the data's
-            self.replay_buffer.event_replay_fraction = self.event_replay_fraction
+        if isinstance(buffer, EventReplayBuffer):
+            buffer.event_replay_fraction = self.event_replay_fraction
         elif self.event_replay_fraction > 0:
             raise ValueError(
                 f"event_replay_fraction={self.event_replay_fraction} needs an EventReplayBuffer, which records the "
-                f"measurement changes of every row it stores, and the file holds a {type(self.replay_buffer).__name__}: "
+                f"measurement changes of every row it stores, and the file holds a {type(buffer).__name__}: "
                 "collect a new one, or load it into a model with event_replay_fraction=0."
             )
+        mask_after_termination = self.replay_buffer_kwargs.get("mask_after_termination", False)
+        buffer.set_targets(self.future_steps, self.min_horizon, mask_after_termination)
         if truncate_last_traj:
             self.replay_buffer.truncate_last_trajectory()
 

@@ -7,7 +7,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, Schedule
 
 from sb3_dfp.common.buffers import MultiHorizonReplayBuffer, MultiHorizonReplayBufferSamples
-from sb3_dfp.common.parameters import DEFAULT_FUTURE_STEPS, DEFAULT_TEMPORAL_COEFFICIENTS, as_float, as_int
+from sb3_dfp.common.parameters import DEFAULT_FUTURE_STEPS, as_float, as_int
 from sb3_dfp.common.utils import masked_mse_loss
 from sb3_dfp.dfp.dfp import DFP
 from sb3_dfp.ensemble_dfp.policies import CnnPolicy, EnsembleDFPPolicy, MlpPolicy, MultiInputPolicy
@@ -59,7 +59,7 @@ class EnsembleDFP(DFP):
         train_freq: int | tuple[int, str] = 4,
         gradient_steps: int = 1,
         future_steps: Sequence[int] = DEFAULT_FUTURE_STEPS,
-        temporal_coefficients: Sequence[float] | str = DEFAULT_TEMPORAL_COEFFICIENTS,
+        temporal_coefficients: Sequence[float] | str = "thesis",
         measurement_scales: Sequence[float] | None = None,
         measurement_input_scales: Sequence[float] | None = None,
         min_horizon: int = 1,
