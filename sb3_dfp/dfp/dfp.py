@@ -40,12 +40,8 @@ INTEGER_PARAMETERS = dict(
     batch_size=1, buffer_size=1, learning_starts=0, gradient_steps=-1, min_horizon=1, exploration_max_duration=1
 )
 FRACTION_PARAMETERS = (
-    "lr_decay_fraction",
-    "exploration_fraction",
-    "exploration_initial_eps",
-    "exploration_final_eps",
-    "event_replay_fraction",
-)
+    "lr_decay_fraction", "exploration_fraction", "exploration_initial_eps", "exploration_final_eps", "event_replay_fraction"
+)  # fmt: skip
 
 
 class DFP(OffPolicyAlgorithm):
@@ -238,12 +234,8 @@ class DFP(OffPolicyAlgorithm):
         n_measurements = int(self.observation_space[MEASUREMENTS_KEY].shape[0])  # type: ignore[index]
         self.future_steps = check_future_steps(self.future_steps)
         self.temporal_coefficients = check_temporal_coefficients(self.temporal_coefficients, len(self.future_steps))
-        self.measurement_scales = tuple(check_scales("measurement_scales", self.measurement_scales, n_measurements, 1.0))
-        self.measurement_input_scales = tuple(
-            check_scales(
-                "measurement_input_scales", self.measurement_input_scales, n_measurements, DEFAULT_MEASUREMENT_INPUT_SCALE
-            )
-        )
+        for name, default in (("measurement_scales", 1.0), ("measurement_input_scales", DEFAULT_MEASUREMENT_INPUT_SCALE)):
+            setattr(self, name, tuple(check_scales(name, getattr(self, name), n_measurements, default)))
         for name, minimum in INTEGER_PARAMETERS.items():
             setattr(self, name, as_int(name, getattr(self, name), minimum=minimum))
         if not callable(self.learning_rate):
@@ -351,13 +343,12 @@ class DFP(OffPolicyAlgorithm):
             self.replay_buffer.truncate_last_trajectory()
         if reset_num_timesteps:
             self._lr_decayed = False
-        if reset_num_timesteps or self._last_obs is None or self._held_random_actions is None:
+        if self.exploration_max_duration > 1 and (
+            reset_num_timesteps or self._last_obs is None or not self._held_random_actions
+        ):
             # New episodes: no random action is held
             n_actions = int(self.action_space.n)  # type: ignore[attr-defined]
-            held = self.exploration_max_duration > 1
-            self._held_random_actions = (
-                HeldRandomActions(self.n_envs, n_actions, self.exploration_max_duration) if held else None
-            )
+            self._held_random_actions = HeldRandomActions(self.n_envs, n_actions, self.exploration_max_duration)
         return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
 
     def load_replay_buffer(
@@ -366,17 +357,16 @@ class DFP(OffPolicyAlgorithm):
         truncate_last_traj: bool = True,
     ) -> None:
         """
-        Load a replay buffer from a pickle file.
+        Load a replay buffer from a pickle file: it must hold what this model stores (the same env and
+        number of envs); its targets are drawn as this model draws them (``future_steps``, ``min_horizon``...).
 
         :param path: Path to the pickled replay buffer.
         :param truncate_last_traj: End the episodes being collected when the buffer was saved
-            (set to False to continue them with the same, not reset, envs)
         """
         super().load_replay_buffer(path, truncate_last_traj)
         buffer = self.replay_buffer
         if not isinstance(buffer, MultiHorizonReplayBuffer):
             raise ValueError(f"DFP needs a MultiHorizonReplayBuffer, the file holds a {type(buffer).__name__}.")
-        # What was stored must be what this model stores; how targets are drawn from it is the model's choice
         handles_timeouts = self.replay_buffer_kwargs.get("handle_timeout_termination", True)
         stored, expected = (
             (buffer.n_envs, buffer.obs_shape, buffer.handle_timeout_termination),
@@ -409,11 +399,7 @@ class DFP(OffPolicyAlgorithm):
         dones: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
-        """
-        As SB3's, but of the next observations only the measurements are copied, the one key the
-        replay buffer keeps of them (SB3 deep-copies the whole observation at every step). The
-        measurements are never normalised (``_wrap_env`` refuses it), so a terminal one is stored as it is.
-        """
+        """As SB3's, but of the next observations only the measurements are copied, the one key the buffer keeps."""
         if self._vec_normalize_env is not None:
             new_original_obs = self._vec_normalize_env.get_original_obs()
             reward_ = self._vec_normalize_env.get_original_reward()
@@ -484,23 +470,17 @@ class DFP(OffPolicyAlgorithm):
         deterministic: bool = False,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """
-        Get the action from an observation: the goal-weighted argmax of the acting weights'
-        predictions, with the goal read from the observation. Unless ``deterministic``, each env
+        The goal-weighted argmax of the acting weights' predictions, with the goal read from the
+        observation (a dict with ``measurements`` and ``goal``); unless ``deterministic``, each env
         takes a random action with probability ``exploration_rate`` (epsilon-greedy, as during ``learn``).
-
-        :param observation: the input observation (a dict with ``measurements`` and ``goal``)
-        :param state: unused (no recurrent policy)
-        :param episode_start: unused (no recurrent policy)
-        :param deterministic: Whether or not to return deterministic actions.
-        :return: the model's action and the next hidden state (None)
+        ``state`` and ``episode_start`` are unused (no recurrent policy).
         """
         actions, state = self.policy.predict(observation, state, episode_start, deterministic)
         if deterministic or self.exploration_rate == 0.0:
             return actions, state
         n_actions = int(self.action_space.n)  # type: ignore[attr-defined]
-        return epsilon_greedy(self.exploration_rate, n_actions, actions.size, lambda: actions.reshape(-1)).reshape(
-            actions.shape
-        ), state
+        explored = epsilon_greedy(self.exploration_rate, n_actions, actions.size, lambda: actions.reshape(-1))
+        return explored.reshape(actions.shape), state
 
     def _collect_actions(self, observation: PyTorchObs) -> th.Tensor:
         """The policy's actions while collecting, before epsilon-greedy (EnsembleDFP adds its goal-directed episodes)."""
