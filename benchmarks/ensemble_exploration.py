@@ -10,8 +10,9 @@ goal reached yet. For each action there:
   predicted output, averaged over the outputs) and the **spread** of the members' mean prediction
   over the outputs (offsets and measurements: not a disagreement at all);
 - the largest absolute prediction, against v_l (``min_prediction_scale``);
-- the ``"disagreement"`` score (the members' variance per output in scaled units, no v_l) and
-  the action each score picks;
+- this script's own diagnostic ``disagreement_score``: the members' variance per output in scaled
+  units, averaged over the outputs, no v_l (the package's ``"disagreement"`` score before 1.0, which
+  removed it; git history keeps it), and the action each score picks;
 - the members' mean and standard deviation of the blue prediction at every offset (after a visit
   to blue, does the corridor predict it?).
 
@@ -38,7 +39,6 @@ import torch as th
 from benchmark_utils import report
 
 from sb3_dfp import EnsembleDFP
-from sb3_dfp.ensemble_dfp.policies import exploration_scores
 from sb3_dfp.visualize import FORWARD, TURN_LEFT, TURN_RIGHT, _minigrid_observation
 
 ENV_ID = "MiniGridDFP-Large-v0"
@@ -52,11 +52,11 @@ def score_parts(predictions: th.Tensor, min_prediction_scale: float) -> dict[str
     """
     The thesis' score per action and its two parts.
 
-    :param predictions: (batch, n_members, n_actions, n_future_steps, n_measurements), scaled units
+    :param predictions: (batch, ensemble_size, n_actions, n_future_steps, n_measurements), scaled units
     :return: ``score``, ``disagreement``, ``spread`` and ``largest`` (the largest absolute
         prediction), each of shape (batch, n_actions); ``score == disagreement + spread``
     """
-    per_action = predictions.transpose(1, 2).flatten(3)  # (batch, n_actions, n_members, n_outputs)
+    per_action = predictions.transpose(1, 2).flatten(3)  # (batch, n_actions, ensemble_size, n_outputs)
     largest = per_action.abs().amax(dim=(2, 3))
     scale = th.where(largest < min_prediction_scale, th.ones_like(largest), largest)
     normalised = per_action / scale[..., None, None]
@@ -92,8 +92,9 @@ def analyse(path: Path, goal: list[float]) -> list[dict[str, Any]]:
     with th.no_grad():
         predictions = model.policy.member_predictions(observation)
     parts = score_parts(predictions, model.min_prediction_scale)
-    parts["disagreement_score"] = exploration_scores(predictions, score="disagreement")
-    blue = predictions[..., BLUE]  # (cells, n_members, n_actions, n_future_steps)
+    # This script's diagnostic: the members' variance per output, averaged over the outputs (no v_l)
+    parts["disagreement_score"] = predictions.transpose(1, 2).flatten(3).var(dim=2, unbiased=False).mean(dim=2)
+    blue = predictions[..., BLUE]  # (cells, ensemble_size, n_actions, n_future_steps)
     blue_mean, blue_disagreement = blue.mean(dim=1), blue.std(dim=1, unbiased=False)
     rows = []
     for cell, x in enumerate(CORRIDOR_CELLS):

@@ -29,7 +29,7 @@ from benchmark_utils import add_run_arguments, report
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_dfp import DFP, MeasurementWrapper
-from sb3_dfp.dfp.policies import goal_objective
+from sb3_dfp.common.policies import goal_objective
 from sb3_dfp.envs.corridor import RIGHT, TwoGoalCorridor, goal_counts
 
 LENGTH, MAX_STEPS = 9, 60
@@ -68,7 +68,7 @@ def counter_sweep(model: DFP) -> dict[str, list[Any]]:
     }
     with th.no_grad():
         obs_tensor, _ = model.policy.obs_to_tensor(observations)
-        objective = goal_objective(model.policy(obs_tensor), obs_tensor["goal"], model.policy.temporal).numpy()
+        objective = goal_objective(model.policy(obs_tensor), obs_tensor["goal"], model.policy.temporal_coefficients).numpy()
     others = np.delete(objective, RIGHT, axis=1).max(axis=1)
     return {
         "greedy_action": ["LSR"[action] for action in objective.argmax(axis=1)],

@@ -119,9 +119,11 @@ def run(map_name: str, algo: str, seed: int, args: argparse.Namespace) -> dict[s
         result["first_blue_step"] = goals_log.first_blue_step
         result["blue_episodes"] = goals_log.blue_episodes
         result["test_goals"] = test_goals(model, entry, env_id, TEST_GOALS[map_name], args.eval_episodes)
-        if getattr(model, "averaged_policy", None) is not None:
-            # The same run's trained weights acting, side by side with their average
-            trained = type(model).load(log_path / "model", weight_averaging_tau=1.0)
+        if model.policy.averaged_network is not None:
+            # The same run's trained weights acting, side by side with their average (the policy's
+            # averaged_network): without it, the policy acts with its trained network
+            trained = type(model).load(log_path / "model")
+            trained.policy.averaged_network = None
             result["test_goals_trained_weights"] = test_goals(trained, entry, env_id, TEST_GOALS[map_name], args.eval_episodes)
     return result
 

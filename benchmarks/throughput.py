@@ -3,12 +3,13 @@ Training throughput (env steps per second) of DFP and EnsembleDFP against SB3's 
 sb3-contrib's QR-DQN on MountainCar-v0, at matched settings: batch 128, train_freq 16,
 gradient_steps 8, learning_starts 1000, one torch thread; plus the collection-only speed of the
 same loop (no gradient step: the ceiling), and the time to sample a batch from the
-MultiHorizonReplayBuffer against SB3's DictReplayBuffer (and with ``event_replay_fraction=0.5``).
+MultiHorizonReplayBuffer against SB3's DictReplayBuffer (and the EventReplayBuffer of
+``event_replay_fraction=0.5``).
 DFP also runs as shipped (its MountainCar entry: wider layers, batch 256, an action every 4 env
 steps and 16 gradient steps per 16 actions, so 4 per 16 env steps), against the zoo's DQN whose
-shipped entry is the matched settings, with bootstrapped targets (an extra forward pass over
-the later observations of every sampled transition), and with weight averaging (a moving average
-of the weights after every gradient step).
+shipped entry is the matched settings, and with weight averaging (the policy's
+``averaged_network``, moved towards the trained weights by ``polyak_update`` after every
+gradient step).
 
 The algorithms run alternately, ``--repeats`` rounds each, in this one process, so that they share
 the machine's load; the ratio of the medians is the figure to report.
@@ -17,7 +18,6 @@ the machine's load; the ratio of the medians is the figure to report.
 """
 
 import argparse
-import copy
 import time
 from collections.abc import Callable
 from typing import Any
@@ -31,7 +31,7 @@ from stable_baselines3 import DQN
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.buffers import DictReplayBuffer
 
-from sb3_dfp import DFP, EnsembleDFP
+from sb3_dfp import DFP, EnsembleDFP, EventReplayBuffer
 from sb3_dfp.envs import MountainCarMeasurements
 
 ENV_ID = "MountainCar-v0"
@@ -100,13 +100,17 @@ def collection_only(make_contender: Callable[[int], BaseAlgorithm]) -> Callable[
 
 def sampling_microseconds(batch_sizes: tuple[int, ...], n_samples: int = 2000) -> dict[int, dict[str, float]]:
     """Time to sample a batch of each size from a full buffer of 10000 MountainCar transitions."""
-    # Collected without gradient steps: the timing depends on the buffer's shape, not on what the policy learned
-    # (recording the measurement changes, for the event replay's copy)
-    model = collection_only(lambda seed: make_dfp(seed, event_replay_fraction=0.5))(0)
-    model.learn(10_000)
-    with_event_replay = model.replay_buffer
-    ours = copy.deepcopy(with_event_replay)
-    ours.event_replay_fraction = 0.0
+
+    def collected(event_replay_fraction: float) -> Any:
+        # Collected without gradient steps: the timing depends on the buffer's shape, not on what the policy
+        # learned. The same seed collects the same transitions into both buffers (the EventReplayBuffer of
+        # event_replay_fraction > 0 records the measurement changes too)
+        model = collection_only(lambda seed: make_dfp(seed, event_replay_fraction=event_replay_fraction))(0)
+        model.learn(10_000)
+        return model.replay_buffer
+
+    ours, with_event_replay = collected(0.0), collected(0.5)
+    assert isinstance(with_event_replay, EventReplayBuffer) and not isinstance(ours, EventReplayBuffer)
     theirs = DictReplayBuffer(10_000, ours.observation_space, ours.action_space, device="cpu")
     for key in ours.observations:
         theirs.observations[key][:] = ours.observations[key]
@@ -116,7 +120,7 @@ def sampling_microseconds(batch_sizes: tuple[int, ...], n_samples: int = 2000) -
         "MultiHorizonReplayBuffer": ours,
         "DictReplayBuffer (SB3)": theirs,
         # MountainCar's measurements change at every step: the event draws' worst case
-        "same, event replay 0.5": with_event_replay,
+        "EventReplayBuffer, 0.5": with_event_replay,
     }
     timings: dict[int, dict[str, float]] = {}
     for batch_size in batch_sizes:
@@ -144,7 +148,6 @@ def main() -> None:
         "DFP (thesis network)": make_dfp,
         "DFP (DQN-sized network)": lambda seed: make_dfp(seed, DFP_SMALL_NET),
         "DFP (shipped entry)": shipped_dfp,
-        "DFP, bootstrapped targets": lambda seed: make_dfp(seed, bootstrapped_target_weight=1.0),
         "DFP, weight averaging": lambda seed: make_dfp(seed, weight_averaging_tau=0.001),
         "EnsembleDFP (thesis network)": lambda seed: make_dfp(seed, algorithm=EnsembleDFP),
         "EnsembleDFP (DQN-sized)": lambda seed: make_dfp(seed, DFP_SMALL_NET, algorithm=EnsembleDFP),
@@ -164,11 +167,7 @@ def main() -> None:
     print(f"\n{'algorithm':<30} {'steps/s (median)':>17} {'x DQN':>7} {'x DFP':>7}")
     for name, median in medians.items():
         dfp_name = "DFP (DQN-sized network)" if "DQN-sized" in name else "DFP (thesis network)"
-        versus_dfp = (
-            f"{median / medians[dfp_name]:>7.2f}"
-            if name.startswith(("EnsembleDFP", "DFP, bootstrapped", "DFP, weight averaging"))
-            else ""
-        )
+        versus_dfp = f"{median / medians[dfp_name]:>7.2f}" if name.startswith(("EnsembleDFP", "DFP, weight averaging")) else ""
         if name.startswith("DFP collection only"):
             versus_dfp = f"{median / medians['DQN collection only']:>7.2f} x DQN's collection"
         print(f"{name:<30} {median:>17.0f} {median / baseline:>7.2f} {versus_dfp}")

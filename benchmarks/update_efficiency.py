@@ -33,12 +33,14 @@ def matmul_shapes(policy: Any, batch_size: int) -> list[tuple[int, int, int]]:
     one) the forward (batch, in) x (in, out), the weight gradient (in, batch) x (batch, out) and,
     but for the first layer of an input module, the input gradient (batch, out) x (out, in).
     """
-    input_modules = [policy.measurement_net, policy.goal_net]
-    if policy.perception_keys and not any(True for _ in policy.features_extractor.parameters()):
-        input_modules.append(policy.perception_net)
+    network = policy.network  # the trained weights (an averaged copy takes no gradient step)
+    input_modules = [network.measurement_net, network.goal_net]
+    if network.perception is not None and not any(True for _ in network.perception[0].parameters()):
+        # (perception: the features extractor, then its MLP)
+        input_modules.append(network.perception[1])
     first_layers = {id(net[0]) for net in input_modules if len(net)}
     shapes = []
-    for module in policy.modules():
+    for module in network.modules():
         if isinstance(module, nn.Linear):
             groups, (n_in, n_out) = 1, (module.in_features, module.out_features)
         elif isinstance(module, EnsembleLinear):

@@ -28,7 +28,10 @@ def as_int(name: str, value: Any, minimum: int | None = None) -> int:
     :param minimum: the smallest value allowed, if any
     """
     if isinstance(value, str):
-        raise ValueError(f"{name} must be an integer, got the string {value!r}: write the number without quotes.")
+        raise ValueError(
+            f"{name} must be an integer, got the string {value!r} (YAML 1.1 reads 1e5 as a string): write the "
+            "number in digits (100000) or as !!float 1e5, without quotes."
+        )
     number = _as_real(name, value, "an integer")
     if not number.is_integer():
         raise ValueError(f"{name} must be an integer, got {value!r}.")

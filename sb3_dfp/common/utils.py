@@ -4,6 +4,8 @@ from typing import Any
 
 import torch as th
 
+from sb3_dfp.common.policies import goal_objective
+
 
 def refuse_owned_kwargs(kwargs: dict[str, Any] | None, kwargs_name: str, owned: tuple[str, ...]) -> None:
     """
@@ -26,11 +28,24 @@ def masked_mse_loss(taken: th.Tensor, scaled_targets: th.Tensor, mask: th.Tensor
     dimensions between the batch and the offsets (copies of the predictor) are averaged each on
     its own, then summed: each copy learns as one DFP would.
 
-    :param taken: (batch, *copies, n_future_steps, n_measurements), in scaled units
+    :param taken: (batch, copies..., n_future_steps, n_measurements), in scaled units
     :param scaled_targets: the targets divided by the measurement scales, broadcastable to ``taken``
-    :param mask: (batch, *copies, n_future_steps), broadcastable to ``taken`` without its last dimension
+    :param mask: (batch, copies..., n_future_steps), broadcastable to ``taken`` without its last dimension
     """
     squared_errors = th.where(mask[..., None], (taken - scaled_targets) ** 2, 0.0)
     mask = mask.expand(taken.shape[:-1])
     counts = mask.sum(dim=(0, mask.dim() - 1)).clamp(min=1) * taken.shape[-1]
     return (squared_errors.sum(dim=(0, -2, -1)) / counts).sum()
+
+
+def objective_spread(predictions: th.Tensor, goal: th.Tensor, temporal_coefficients: th.Tensor) -> float:
+    """
+    How far apart the actions' goal objectives are predicted, on average over a batch (scaled units): near
+    0, the measurements show the actions no difference within the horizon, and the greedy policy has no signal.
+
+    :param predictions: (batch, n_actions, n_future_steps, n_measurements)
+    :param goal: (batch, n_measurements)
+    :param temporal_coefficients: (n_future_steps,)
+    """
+    objective = goal_objective(predictions, goal, temporal_coefficients)
+    return (objective.amax(dim=1) - objective.amin(dim=1)).mean().item()

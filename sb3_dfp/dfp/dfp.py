@@ -17,7 +17,7 @@ from stable_baselines3.common.utils import LinearSchedule, obs_as_tensor, polyak
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_dfp.common.buffers import EventReplayBuffer, MultiHorizonReplayBuffer, MultiHorizonReplayBufferSamples
-from sb3_dfp.common.contract import MEASUREMENTS_KEY, check_env
+from sb3_dfp.common.contract import GOAL_KEY, MEASUREMENTS_KEY, check_env
 from sb3_dfp.common.exploration import HeldRandomActions, epsilon_greedy
 from sb3_dfp.common.parameters import (
     DEFAULT_FUTURE_STEPS,
@@ -29,7 +29,7 @@ from sb3_dfp.common.parameters import (
     check_temporal_coefficients,
 )
 from sb3_dfp.common.policies import BaseDFPPolicy
-from sb3_dfp.common.utils import masked_mse_loss, refuse_owned_kwargs
+from sb3_dfp.common.utils import masked_mse_loss, objective_spread, refuse_owned_kwargs
 from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward
 from sb3_dfp.dfp.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
@@ -433,7 +433,13 @@ class DFP(OffPolicyAlgorithm):
         """
         predictions = self.policy(replay_data.observations)
         taken = predictions[th.arange(len(predictions)), replay_data.actions.long().flatten()]
-        return masked_mse_loss(taken, replay_data.targets / self.policy.measurement_scales, replay_data.target_mask), {}
+        loss = masked_mse_loss(taken, replay_data.targets / self.policy.measurement_scales, replay_data.target_mask)
+        return loss, self._statistics(predictions, replay_data) if with_statistics else {}
+
+    def _statistics(self, predictions: th.Tensor, replay_data: MultiHorizonReplayBufferSamples) -> dict[str, float]:
+        """What ``train()`` logs of a batch: the actions' objective spread (near 0: no signal within the horizon)."""
+        goal = replay_data.observations[GOAL_KEY].float()
+        return {"objective_spread": objective_spread(predictions.detach(), goal, self.policy.temporal_coefficients)}
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         # Switch to train mode (this affects batch norm / dropout)

@@ -142,7 +142,10 @@ class EnsembleDFP(DFP):
 
     @classmethod
     def _saved_policy_shape(cls, hyperparameters: dict[str, Any]) -> dict[str, Any]:
-        return {**super()._saved_policy_shape(hyperparameters), "the number of members": hyperparameters["ensemble_size"]}
+        return {
+            **super()._saved_policy_shape(hyperparameters),
+            "the number of members": as_int("ensemble_size", hyperparameters["ensemble_size"]),
+        }
 
     def _setup_learn(self, total_timesteps: int, *args: Any, **kwargs: Any) -> tuple[int, Any]:
         result = super()._setup_learn(total_timesteps, *args, **kwargs)
@@ -185,7 +188,8 @@ class EnsembleDFP(DFP):
         if not with_statistics:
             return loss, {}
         # The members' disagreement on the same states, in scaled units: it fades as they learn
-        return loss, {"ensemble_variance": predictions.detach().var(dim=1, unbiased=False).mean().item()}
+        disagreement = predictions.detach().var(dim=1, unbiased=False).mean().item()
+        return loss, {**self._statistics(predictions.mean(dim=1), replay_data), "ensemble_variance": disagreement}
 
     def predict_member_futures(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """
