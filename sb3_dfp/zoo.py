@@ -49,16 +49,26 @@ def hyperparams_path(algo: str) -> Path:
     return folder / f"{algo}.yml"
 
 
-def convert_dfp_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
-    """Turn the raw parameters of a trial (as Optuna stores them) into DFP's keyword arguments."""
+def convert_dfp_params(sampled_params: dict[str, Any], entry_policy_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
+    """
+    Turn the raw parameters of a trial (as Optuna stores them) into DFP's keyword arguments.
+
+    :param entry_policy_kwargs: the entry's own ``policy_kwargs``, under the sampled layer sizes
+    """
     hyperparams = dict(sampled_params)
     hyperparams["batch_size"] = 2 ** hyperparams.pop("batch_size_pow")
     hyperparams["gradient_steps"] = max(hyperparams["train_freq"] // hyperparams.pop("subsample_steps"), 1)
-    hyperparams["policy_kwargs"] = dict(NET_ARCHS[hyperparams.pop("net_arch")])
+    hyperparams["policy_kwargs"] = {**(entry_policy_kwargs or {}), **NET_ARCHS[hyperparams.pop("net_arch")]}
     return hyperparams
 
 
-def sample_dfp_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]) -> dict[str, Any]:
+def sample_dfp_params(
+    trial: optuna.Trial,
+    n_actions: int,
+    n_envs: int,
+    additional_args: dict[str, Any],
+    entry_policy_kwargs: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """Optuna sampler for DFP: learning rate, batch and buffer sizes, replay, exploration, targets, objective, layers."""
     raw = {
         "learning_rate": trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True),
@@ -73,22 +83,29 @@ def sample_dfp_params(trial: optuna.Trial, n_actions: int, n_envs: int, addition
         "temporal_coefficients": trial.suggest_categorical("temporal_coefficients", list(TEMPORAL_PRESETS)),
         "net_arch": trial.suggest_categorical("net_arch", list(NET_ARCHS)),
     }
-    return convert_dfp_params(raw)
+    return convert_dfp_params(raw, entry_policy_kwargs)
 
 
 def sample_ensemble_dfp_params(
-    trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]
+    trial: optuna.Trial,
+    n_actions: int,
+    n_envs: int,
+    additional_args: dict[str, Any],
+    entry_policy_kwargs: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """
     Optuna sampler for EnsembleDFP: DFP's parameters, the ensemble size, v_l, and how the training
     balances exploring by uncertainty with acting for the goal.
     """
-    hyperparams = sample_dfp_params(trial, n_actions, n_envs, additional_args)
+    hyperparams = sample_dfp_params(trial, n_actions, n_envs, additional_args, entry_policy_kwargs)
     hyperparams["ensemble_size"] = trial.suggest_categorical("ensemble_size", [3, 5, 8])
     hyperparams["min_prediction_scale"] = trial.suggest_float("min_prediction_scale", 0.005, 0.5, log=True)
     hyperparams["goal_directed_probability"] = trial.suggest_categorical("goal_directed_probability", [0.0, 0.25, 0.5, 0.75])
     hyperparams["uncertainty_exploration_end"] = trial.suggest_categorical("uncertainty_exploration_end", [0.5, 0.8, 1.0])
     return hyperparams
+
+
+SAMPLERS = {"dfp": sample_dfp_params, "ensemble_dfp": sample_ensemble_dfp_params}
 
 
 def _with_default_config(original_init: Any) -> Any:
@@ -119,30 +136,37 @@ def heartbeat_storage(url: str) -> optuna.storages.RDBStorage:
     )
 
 
-def _with_heartbeat(original_optimization: Any) -> Any:
+def _for_dfp_studies(original_optimization: Any) -> Any:
     """
-    Give ``ExperimentManager.hyperparameters_optimization`` of DFP and EnsembleDFP (other algorithms
-    run as the zoo has them) a heartbeat storage for an RDB URL (the zoo passes the URL on as a
-    string), and fail the stale trials before the zoo counts the trials left
-    to run (``--max-total-trials`` counts RUNNING ones).
+    ``ExperimentManager.hyperparameters_optimization`` for DFP and EnsembleDFP (other algorithms run
+    as the zoo has them): the sampled layer sizes go on top of the entry's ``policy_kwargs`` (the
+    zoo replaces them, dropping e.g. ``goal_direction_input``), and an RDB URL (the zoo passes it
+    on as a string) gets a heartbeat storage, whose stale trials are failed before the zoo counts
+    the trials left to run (``--max-total-trials`` counts RUNNING ones).
     """
 
     @functools.wraps(original_optimization)
     def optimization(self: Any) -> None:
-        if self.algo not in ALGORITHMS or self.storage is None or self.storage.endswith(".log"):
+        if self.algo not in ALGORITHMS:
             return original_optimization(self)
-        storage = heartbeat_storage(self.storage)
-        create_study = optuna.create_study
+        import rl_zoo3.hyperparams_opt
 
-        def create_study_with_heartbeat(*args: Any, **kwargs: Any) -> optuna.Study:
-            study = create_study(*args, **{**kwargs, "storage": storage})
-            optuna.storages.fail_stale_trials(study)
-            return study
+        sampler = functools.partial(SAMPLERS[self.algo], entry_policy_kwargs=self._hyperparams.get("policy_kwargs"))
+        with mock.patch.dict(rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER, {self.algo: sampler}):
+            if self.storage is None or self.storage.endswith(".log"):
+                return original_optimization(self)
+            storage = heartbeat_storage(self.storage)
+            create_study = optuna.create_study
 
-        with mock.patch.object(optuna, "create_study", create_study_with_heartbeat):
-            return original_optimization(self)
+            def create_study_with_heartbeat(*args: Any, **kwargs: Any) -> optuna.Study:
+                study = create_study(*args, **{**kwargs, "storage": storage})
+                optuna.storages.fail_stale_trials(study)
+                return study
 
-    optimization.sb3_dfp_heartbeat = True  # type: ignore[attr-defined]
+            with mock.patch.object(optuna, "create_study", create_study_with_heartbeat):
+                return original_optimization(self)
+
+    optimization.sb3_dfp_studies = True  # type: ignore[attr-defined]
     return optimization
 
 
@@ -153,13 +177,13 @@ def register() -> None:
     import rl_zoo3.utils
 
     rl_zoo3.utils.ALGOS.update(ALGORITHMS)
-    rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER.update(dfp=sample_dfp_params, ensemble_dfp=sample_ensemble_dfp_params)
+    rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER.update(SAMPLERS)
     rl_zoo3.hyperparams_opt.HYPERPARAMS_CONVERTER.update(dfp=convert_dfp_params, ensemble_dfp=convert_dfp_params)
     manager = rl_zoo3.exp_manager.ExperimentManager
     if not getattr(manager.__init__, "sb3_dfp_default_config", False):
         manager.__init__ = _with_default_config(manager.__init__)  # type: ignore[method-assign]
-    if not getattr(manager.hyperparameters_optimization, "sb3_dfp_heartbeat", False):
-        manager.hyperparameters_optimization = _with_heartbeat(manager.hyperparameters_optimization)  # type: ignore[method-assign]
+    if not getattr(manager.hyperparameters_optimization, "sb3_dfp_studies", False):
+        manager.hyperparameters_optimization = _for_dfp_studies(manager.hyperparameters_optimization)  # type: ignore[method-assign]
 
 
 def main() -> None:

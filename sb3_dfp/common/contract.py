@@ -44,8 +44,8 @@ def check_measurement_space(observation_space: spaces.Space) -> int:
             f"DFP needs a Dict observation with a '{MEASUREMENTS_KEY}' entry, got {observation_space}. {_WRAP_HINT}"
         )
     measurements = observation_space[MEASUREMENTS_KEY]
-    if not isinstance(measurements, spaces.Box) or len(measurements.shape) != 1:
-        raise ValueError(f"The '{MEASUREMENTS_KEY}' entry must be a 1-D Box of shape (m,), got {measurements}.")
+    if not isinstance(measurements, spaces.Box) or len(measurements.shape) != 1 or measurements.shape[0] == 0:
+        raise ValueError(f"The '{MEASUREMENTS_KEY}' entry must be a 1-D Box of shape (m,), m >= 1, got {measurements}.")
     goal = observation_space.spaces.get(GOAL_KEY)
     if not isinstance(goal, spaces.Box) or goal.shape != measurements.shape:
         raise ValueError(
@@ -57,11 +57,18 @@ def check_measurement_space(observation_space: spaces.Space) -> int:
 
 def check_env(env: GymEnv) -> None:
     """
-    Check an env given to a model: its observation space follows DFP's contract, and no VecEnv
-    wrapper changes the goal or the measurements (``VecNormalize`` of them, ``VecFrameStack``).
+    Check an env given to a model: its observation space follows DFP's contract (the same in every
+    env of a VecEnv), its actions are 0..n-1, and no VecEnv wrapper changes the goal or the
+    measurements (``VecNormalize`` of them, ``VecFrameStack`` above the wrapper that adds them).
     """
+    action_space = env.action_space
+    if isinstance(action_space, spaces.Discrete) and action_space.start != 0:
+        raise ValueError(f"DFP's actions are 0..n-1, the env's are {action_space}: shift them in a gymnasium ActionWrapper.")
+    from sb3_dfp.common.wrappers import VecCumulativeReward  # (the wrappers read the keys from here)
+
     wrapper = env
-    while isinstance(wrapper, VecEnvWrapper):
+    # VecCumulativeReward adds DFP's keys: what is below it sees no measurements or goal
+    while isinstance(wrapper, VecEnvWrapper) and not isinstance(wrapper, VecCumulativeReward):
         if isinstance(wrapper, VecFrameStack):
             raise ValueError(
                 "VecFrameStack stacks every key of a Dict observation, the goal and the measurements too (the model "
@@ -72,7 +79,20 @@ def check_env(env: GymEnv) -> None:
             )
         wrapper = wrapper.venv
     check_measurement_space(env.observation_space)
+    if isinstance(env, VecEnv):
+        spaces_of_envs = env.get_attr("observation_space")
+        if any(space != spaces_of_envs[0] for space in spaces_of_envs):
+            raise ValueError(
+                f"The VecEnv's envs have different observation spaces ({sorted(set(map(str, spaces_of_envs)))}): give "
+                "every env the same measurements (one measure, one n_measurements)."
+            )
     vec_normalize = unwrap_vec_normalize(env) if isinstance(env, VecEnv) else None
+    if vec_normalize is not None and not isinstance(vec_normalize.observation_space, spaces.Dict):
+        raise ValueError(
+            "This VecEnv is normalised below the cumulative reward DFP adds as its measurement: the measurement would "
+            "be the normalised reward. Give DFP's keys first, make_vec_env(env_id, wrapper_class=MeasurementWrapper), "
+            "then VecNormalize(venv, norm_obs_keys=['observation'], norm_reward=...)."
+        )
     if vec_normalize is not None and vec_normalize.norm_obs:
         normalized = [key for key in DFP_KEYS if key in (vec_normalize.norm_obs_keys or [])]
         if normalized:
@@ -101,6 +121,9 @@ def check_observation(observation: Any, observation_space: spaces.Dict) -> None:
     missing = [key for key in observation_space.spaces if key not in observation]
     if missing:
         raise ValueError(f"The observation has no {missing} (it has {list(observation)}). {_WRAP_HINT}")
+    unknown = [key for key in observation if key not in observation_space.spaces]
+    if unknown:
+        raise ValueError(f"The observation has keys the model does not read, {unknown}: give {list(observation_space)}.")
     batch_sizes: set[int | None] = set()
     for key, space in observation_space.spaces.items():
         shape = np.shape(observation[key])
@@ -117,5 +140,10 @@ def check_observation(observation: Any, observation_space: spaces.Dict) -> None:
             )
     if len(batch_sizes) > 1:
         raise ValueError(f"The observation's entries are not one batch: their batch sizes are {batch_sizes} (None: no batch).")
-    if not np.isfinite(np.asarray(observation[GOAL_KEY], dtype=np.float64)).all():
-        raise ValueError(f"The observation's goal is not finite: {observation[GOAL_KEY]}. Give finite goal weights.")
+    for key, what in ((GOAL_KEY, "goal weights"), (MEASUREMENTS_KEY, "measurements")):
+        try:
+            finite = bool(np.isfinite(np.asarray(observation[key], dtype=np.float64)).all())
+        except (TypeError, ValueError):
+            finite = False
+        if not finite:
+            raise ValueError(f"The observation's {key} must be finite numbers, got {observation[key]}: give finite {what}.")

@@ -111,6 +111,8 @@ class BaseDFPPolicy(BasePolicy):
         if not normalize_images and issubclass(features_extractor_class, DFPCnn | CombinedExtractor):
             # As SB3's own policies do: float images are then accepted as they are
             features_extractor_kwargs.setdefault("normalized_image", True)
+        if "lr" in (optimizer_kwargs or {}):
+            raise ValueError("optimizer_kwargs sets lr: give the algorithm's learning_rate instead (it is scheduled).")
         if optimizer_class is th.optim.Adam:
             # The DFP paper's Adam (the fused kernel is about 3x faster on CPU), with the given kwargs on top
             optimizer_kwargs = {**PAPER_ADAM_KWARGS, **(optimizer_kwargs or {})}
@@ -132,7 +134,8 @@ class BaseDFPPolicy(BasePolicy):
             raise ValueError(
                 "The observation has no perception input (only the measurements and the goal, e.g. "
                 "MeasurementWrapper(keep_observation=False)), so perception_arch and the features extractor "
-                f"({features_extractor_class.__name__}) would be ignored: remove them, or keep the env's observation."
+                f"({features_extractor_class.__name__}, CnnPolicy's and MultiInputPolicy's own) would be ignored: use "
+                "MlpPolicy without them, or keep the env's observation."
             )
         if perception_arch is None:
             perception_arch = [] if features_extractor_class is DFPCnn else [128, 128]

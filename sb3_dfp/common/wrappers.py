@@ -13,6 +13,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from sb3_dfp.common.contract import DFP_KEYS, GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY, check_goal, check_measurement_space
+from sb3_dfp.common.parameters import as_int
 
 MeasureFunction = Callable[[Any, float, dict[str, Any]], Any]
 
@@ -98,7 +99,8 @@ class MeasurementWrapper(gym.Wrapper):
     :param n_measurements: how many measurements ``measure`` returns (read from a :class:`Measure`)
     :param goal: the fixed goal, one weight per measurement (default: all ones). A goal given
         fixes the goal even where ``goal_space`` is set too, so that a goal chosen at test time (the
-        RL Zoo's ``--env-kwargs goal:[1.0,0.0]``) replaces the training's goal space
+        RL Zoo's ``--env-kwargs goal:[1.0,0.0]`` for an env whose maker takes the goal, as the maps') replaces
+        the training's goal space
     :param goal_space: draw a new goal for every episode instead (unless ``goal`` is given), uniformly from [0, 1] ("pos")
         or [-1, 1] ("pos-neg") per measurement (goal-agnostic training, as in the thesis), or as a
         unit vector whose direction is uniform over those of [0, 1]^n ("pos-sphere") or of
@@ -127,7 +129,7 @@ class MeasurementWrapper(gym.Wrapper):
             n_measurements = getattr(self.measure, "n_measurements", None)
         if n_measurements is None:
             raise ValueError("Pass n_measurements: how many values the measure function returns.")
-        self.n_measurements = int(n_measurements)
+        self.n_measurements = as_int("n_measurements", n_measurements, minimum=1)
         if goal_space is not None and goal_space not in GOAL_SPACES:
             raise ValueError(f"goal_space must be one of {GOAL_SPACES} or None (a fixed goal), got {goal_space!r}.")
         self.goal_space = goal_space if goal is None else None
@@ -168,10 +170,15 @@ class MeasurementWrapper(gym.Wrapper):
         return self.np_random.uniform(low, 1.0, size=self.n_measurements).astype(np.float32)
 
     def _measurements(self, observation: Any, reward: SupportsFloat, info: dict[str, Any]) -> np.ndarray:
-        measurements = np.asarray(self.measure(observation, float(reward), info), dtype=np.float32).reshape(-1)
-        if measurements.shape != (self.n_measurements,):
+        returned = self.measure(observation, float(reward), info)
+        try:
+            measurements = np.asarray(returned, dtype=np.float32).reshape(-1)
+        except (TypeError, ValueError):
+            measurements = None
+        if returned is None or measurements is None or measurements.shape != (self.n_measurements,):
             raise ValueError(
-                f"The measure function returned {measurements.size} values, expected n_measurements={self.n_measurements}."
+                f"The measure {self.measure!r} returned {returned!r}, expected n_measurements={self.n_measurements} "
+                "numbers (a list or an array; a measure without a return statement returns None)."
             )
         return measurements
 
@@ -255,7 +262,7 @@ class VecCumulativeReward(VecEnvWrapper):
         return self._dict_observation(observations, self.episode_returns), rewards, dones, infos
 
 
-def set_goal(env: gym.Env | VecEnv, goal: Sequence[float] | np.ndarray, indices: Sequence[int] | None = None) -> None:
+def set_goal(env: gym.Env | VecEnv, goal: Sequence[float] | np.ndarray, indices: int | Sequence[int] | None = None) -> None:
     """
     Fix the goal of a ``MeasurementWrapper`` env, or of the envs of a VecEnv (all of them, or
     ``indices``), from their next observation on. The goal is checked here first: a bad goal raised
@@ -267,6 +274,10 @@ def set_goal(env: gym.Env | VecEnv, goal: Sequence[float] | np.ndarray, indices:
     """
     checked = check_goal(goal, check_measurement_space(env.observation_space))
     if isinstance(env, VecEnv):
+        indices = [indices] if isinstance(indices, int) else indices
+        outside = [index for index in indices or [] if not 0 <= index < env.num_envs]
+        if outside:
+            raise ValueError(f"set_goal was given env indices {outside}, outside the VecEnv's 0..{env.num_envs - 1}.")
         # The measurements may come from a VecEnv wrapper (DFP's default for a VecEnv of plain observations)
         venv: VecEnv = env
         while isinstance(venv, VecEnvWrapper) and not isinstance(venv, VecCumulativeReward):

@@ -7,11 +7,10 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.base_class import BaseAlgorithm, maybe_make_env
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.preprocessing import get_obs_shape
-from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
 from stable_baselines3.common.utils import LinearSchedule, obs_as_tensor, polyak_update, update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
@@ -29,6 +28,7 @@ from sb3_dfp.common.parameters import (
     check_temporal_coefficients,
 )
 from sb3_dfp.common.policies import BaseDFPPolicy
+from sb3_dfp.common.save_util import check_load_arguments
 from sb3_dfp.common.utils import masked_mse_loss, objective_spread, refuse_owned_kwargs
 from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward
 from sb3_dfp.dfp.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
@@ -99,8 +99,6 @@ class DFP(OffPolicyAlgorithm):
         "temporal_coefficients", "measurement_scales", "measurement_input_scales", "weight_averaging"
     )  # fmt: skip
     owned_replay_buffer_kwargs: ClassVar[tuple[str, ...]] = ("future_steps", "min_horizon", "event_replay_fraction")
-    # Hyperparameters that fix the saved policy's shape: load() checks them against the saved model
-    network_shape_parameters: ClassVar[tuple[str, ...]] = ("future_steps", "weight_averaging_tau")
     # Linear schedule will be defined in `_setup_model()`
     exploration_schedule: Schedule
     policy: BaseDFPPolicy
@@ -287,14 +285,15 @@ class DFP(OffPolicyAlgorithm):
             self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
         )
 
-    @classmethod
-    def _saved_policy_shape(cls, hyperparameters: dict[str, Any]) -> dict[str, Any]:
-        """What of the hyperparameters fixes the shape of the saved policy's weights (load() keeps it)."""
-        tau = as_float("weight_averaging_tau", hyperparameters["weight_averaging_tau"], low=0.0, high=1.0, low_open=True)
-        return {
-            "the number of future_steps": len(check_future_steps(hyperparameters["future_steps"])),
-            "weight averaging (weight_averaging_tau < 1)": tau < 1.0,
-        }
+    def _network_values(self) -> dict[str, Any]:
+        """The hyperparameters the saved weights compute with: load() refuses to change them."""
+        return dict(
+            future_steps=self.future_steps,
+            temporal_coefficients=self.temporal_coefficients,
+            measurement_scales=self.measurement_scales,
+            measurement_input_scales=self.measurement_input_scales,
+            weight_averaging=self.weight_averaging_tau < 1.0,
+        )
 
     @classmethod
     def load(
@@ -308,27 +307,14 @@ class DFP(OffPolicyAlgorithm):
         **kwargs: Any,
     ) -> SelfDFP:
         """
-        See SB3's ``load()``. Hyperparameters given as ``kwargs`` are checked and applied to the policy
-        and the replay buffer like the constructor's; those that would change the saved network's
-        shape are refused.
+        See SB3's ``load()``. Hyperparameters given as ``kwargs`` are checked and applied like the
+        constructor's; those the saved weights compute with (``_network_values``) cannot change.
         """
-        if set(kwargs) & set(cls.network_shape_parameters):
-            start = path.tell() if isinstance(path, io.BufferedIOBase) else 0
-            saved, _, _ = load_from_zip_file(path, device=device, custom_objects=custom_objects)
-            if isinstance(path, io.BufferedIOBase):
-                path.seek(start)
-            assert saved is not None
-            saved_shape, given_shape = cls._saved_policy_shape(saved), cls._saved_policy_shape({**saved, **kwargs})
-            changed = [name for name in saved_shape if saved_shape[name] != given_shape[name]]
-            if changed:
-                raise ValueError(
-                    f"The values given to load() change {' and '.join(changed)} of the saved network (saved: "
-                    f"{[saved_shape[name] for name in changed]}, given: {[given_shape[name] for name in changed]}): "
-                    "keep them, or train a new model."
-                )
-        # As the constructor does, an env id makes the env
-        env = maybe_make_env(env, verbose=0) if isinstance(env, str) else env
-        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+        env = check_load_arguments(cls, path, env, device, custom_objects, kwargs)
+        model = super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+        # The exploration rate follows the schedule it is given
+        model.exploration_rate = model.exploration_schedule(model._current_progress_remaining)
+        return model
 
     def _setup_learn(
         self,
@@ -369,13 +355,14 @@ class DFP(OffPolicyAlgorithm):
             raise ValueError(f"DFP needs a MultiHorizonReplayBuffer, the file holds a {type(buffer).__name__}.")
         handles_timeouts = self.replay_buffer_kwargs.get("handle_timeout_termination", True)
         stored, expected = (
-            (buffer.n_envs, buffer.obs_shape, buffer.handle_timeout_termination),
-            (self.n_envs, get_obs_shape(self.observation_space), handles_timeouts),
+            (buffer.n_envs, buffer.obs_shape, buffer.handle_timeout_termination, buffer.buffer_size),
+            (self.n_envs, get_obs_shape(self.observation_space), handles_timeouts, max(self.buffer_size // self.n_envs, 1)),
         )
         if stored != expected:
             raise ValueError(
-                f"The replay buffer holds (n_envs, observation shapes, handle_timeout_termination) {stored}, the model "
-                f"collects {expected}: load it into a model of the same env and as many envs, or collect a new one."
+                f"The replay buffer holds (n_envs, observation shapes, handle_timeout_termination, rows per env) {stored}, "
+                f"the model collects {expected}: load it into a model of the same env, as many envs and the same "
+                "buffer_size, or collect a new one."
             )
         if isinstance(buffer, EventReplayBuffer):
             buffer.event_replay_fraction = self.event_replay_fraction

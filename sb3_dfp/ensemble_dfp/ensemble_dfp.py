@@ -42,7 +42,6 @@ class EnsembleDFP(DFP):
     }
     policy: EnsembleDFPPolicy
     owned_policy_kwargs = (*DFP.owned_policy_kwargs, "ensemble_size", "min_prediction_scale")
-    network_shape_parameters = (*DFP.network_shape_parameters, "ensemble_size")
 
     def __init__(
         self,
@@ -140,12 +139,8 @@ class EnsembleDFP(DFP):
             min_prediction_scale=self.min_prediction_scale,
         )
 
-    @classmethod
-    def _saved_policy_shape(cls, hyperparameters: dict[str, Any]) -> dict[str, Any]:
-        return {
-            **super()._saved_policy_shape(hyperparameters),
-            "the number of members": as_int("ensemble_size", hyperparameters["ensemble_size"]),
-        }
+    def _network_values(self) -> dict[str, Any]:
+        return {**super()._network_values(), "ensemble_size": self.ensemble_size}
 
     def _setup_learn(self, total_timesteps: int, *args: Any, **kwargs: Any) -> tuple[int, Any]:
         result = super()._setup_learn(total_timesteps, *args, **kwargs)

@@ -1,3 +1,4 @@
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -25,14 +26,21 @@ for _scenario in ("HealthGathering", "HealthGatheringSupreme"):
 
 gym.register("VizdoomDFP-DefendTheCenter-v1", entry_point="sb3_dfp.envs.vizdoom:make_defend_the_center")
 
-# Envs with their own measurements (as in hyperparams/dfp.yml); any other env uses its cumulative reward
-MEASUREMENT_WRAPPERS: dict[str, type[MeasurementWrapper]] = {"MountainCar-v0": MountainCarEnergyMeasurements}
+
+def _mountain_car(env: gym.Env) -> gym.Env:
+    # As hyperparams/dfp.yml's MountainCar-v0 entry: an action every 4 env steps, the energy measurements
+    return MountainCarEnergyMeasurements(gym.wrappers.RepeatAction(env, 4), goal=[0.0, 0.0, 1.0, 4.0])
+
+
+# Envs with their own measurements (as the shipped entries make them); any other env uses its cumulative reward
+MEASUREMENT_WRAPPERS: dict[str, Callable[[gym.Env], gym.Env]] = {"MountainCar-v0": _mountain_car}
 
 
 def make_dfp_env(env_id: str, **kwargs: Any) -> gym.Env:
     """
-    The env with its DFP measurements: the project's for it, the cumulative reward for another
-    env, or the env as it is when it already speaks DFP (``MiniGridDFP-*``, ``VizdoomDFP-*``).
+    The env with its DFP measurements: as the shipped hyperparameter entry makes it (MountainCar-v0:
+    an action every 4 env steps, the energy measurements), the cumulative reward for another env, or
+    the env as it is when it already speaks DFP (``MiniGridDFP-*``, ``VizdoomDFP-*``).
 
     :param env_id: gymnasium env id
     :param kwargs: passed to ``gym.make``
