@@ -1,4 +1,4 @@
-"""Whatever a model is given or loads (a buffer, a goal, a measure, a VecEnv wrapper, an optimizer setting) agrees with it or is refused."""
+"""Whatever a model is given or loads (a buffer, a goal, a measure, a VecEnv wrapper...) agrees with it or is refused."""
 
 import sys
 from pathlib import Path
@@ -10,7 +10,7 @@ import pytest
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack
+from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecNormalize
 
 from sb3_dfp import DFP, CumulativeReward, MeasurementWrapper, set_goal
 from sb3_dfp import zoo as dfp_zoo
@@ -166,10 +166,10 @@ def test_the_heartbeat_is_for_dfp_studies_only(monkeypatch):
         raise AssertionError("the heartbeat storage was made")
 
     monkeypatch.setattr(dfp_zoo, "heartbeat_storage", no_heartbeat)
-    optimization = dfp_zoo._with_heartbeat(lambda manager: "the zoo's own")
+    optimization = dfp_zoo._for_dfp_studies(lambda manager: "the zoo's own")
     assert optimization(SimpleNamespace(algo="dqn", storage="postgresql://localhost/test")) == "the zoo's own"
     with pytest.raises(AssertionError, match="heartbeat storage was made"):
-        optimization(SimpleNamespace(algo="dfp", storage="postgresql://localhost/test"))
+        optimization(SimpleNamespace(algo="dfp", storage="postgresql://localhost/test", _hyperparams={}))
 
 
 def test_other_algorithms_learning_rates_stay_the_zoos():
@@ -220,3 +220,149 @@ def test_a_goal_chosen_at_test_time_through_the_zoo(tmp_path, monkeypatch):
     assert len(played) == 50 and all(greedy)
     np.testing.assert_array_equal(np.concatenate(played), np.tile([[1.0, 0.0]], (50, 1)))
     assert Path(tmp_path / "logs" / "dfp" / "MiniGridDFP-Medium-v0_1").is_dir()
+
+
+# The red-team pass on the finished work: each case agrees with the model or is refused
+
+
+@pytest.fixture
+def saved_model(tmp_path):
+    model = DFP("MlpPolicy", cart_pole_env(), seed=0, **SMALL)
+    model.learn(200)
+    model.save(tmp_path / "model")
+    return tmp_path / "model.zip"
+
+
+def test_load_refuses_keywords_that_are_no_parameters(saved_model):
+    with pytest.raises(TypeError, match=r"\['event_replay_fractoin'\], which are no parameters of DFP"):
+        DFP.load(saved_model, event_replay_fractoin=0.5)
+    with pytest.raises(TypeError, match="no parameters of DFP"):
+        DFP.load(saved_model, ensemble_size=5)
+    with pytest.raises(ValueError, match="Pass future_steps to the algorithm itself"):
+        DFP.load(saved_model, replay_buffer_kwargs=dict(future_steps=[1, 2]))
+
+
+@pytest.mark.parametrize(
+    "override",
+    [
+        dict(measurement_input_scales=[1.0]),
+        dict(measurement_scales=[10.0]),
+        dict(future_steps=[2, 4, 8, 16, 32, 64]),
+        dict(temporal_coefficients="uniform"),
+    ],
+)
+def test_load_refuses_values_the_weights_were_not_trained_with(saved_model, override):
+    with pytest.raises(ValueError, match=f"not trained with.*{next(iter(override))}"):
+        DFP.load(saved_model, **override)
+
+
+def test_load_accepts_the_saved_values_in_another_spelling(saved_model):
+    model = DFP.load(saved_model, temporal_coefficients="thesis", measurement_scales=[1], future_steps=[1.0, 2, 4, 8, 16, 32])
+    assert model.future_steps == (1, 2, 4, 8, 16, 32)
+
+
+def test_load_refuses_an_env_of_other_measurements(saved_model):
+    with pytest.raises(ValueError, match="build the env as it was trained"):
+        DFP.load(saved_model, env=cart_pole_env(measure=lambda o, r, i: [r, r], n_measurements=2))
+
+
+def test_an_ensemble_loading_a_dfp_file_names_the_class_to_load_it_with(saved_model):
+    from sb3_dfp import EnsembleDFP
+
+    with pytest.raises(ValueError, match="loads with that algorithm's load"):
+        EnsembleDFP.load(saved_model, ensemble_size=5)
+
+
+def test_a_loaded_exploration_schedule_sets_the_exploration_rate(saved_model):
+    model = DFP.load(saved_model, exploration_initial_eps=0.0, exploration_final_eps=0.0)
+    assert model.exploration_rate == 0.0
+
+
+def test_a_replay_buffer_of_another_size_is_refused(tmp_path):
+    collector = DFP("MlpPolicy", cart_pole_env(), seed=0, **{**SMALL, "buffer_size": 5000})
+    collector.learn(100)
+    collector.save_replay_buffer(tmp_path / "buffer")
+    with pytest.raises(ValueError, match="rows per env"):
+        DFP("MlpPolicy", cart_pole_env(), **{**SMALL, "buffer_size": 300}).load_replay_buffer(tmp_path / "buffer")
+
+
+def test_predict_refuses_unknown_keys_and_non_finite_measurements():
+    model = DFP("MlpPolicy", cart_pole_env(), **SMALL)
+    observation = model.get_env().reset()
+    with pytest.raises(ValueError, match=r"does not read, \['extra'\]"):
+        model.predict({**observation, "extra": np.zeros((1, 1))})
+    observation["measurements"][:] = np.nan
+    with pytest.raises(ValueError, match="measurements must be finite"):
+        model.predict(observation)
+    with pytest.raises(ValueError, match="goal must be finite"):
+        model.predict({**observation, "goal": np.array([["a"]])})
+
+
+@pytest.mark.parametrize(
+    "make_env, message",
+    [
+        (lambda: VecNormalize(make_vec_env("CartPole-v1")), "below the cumulative"),
+        (lambda: DummyVecEnv([lambda: MeasurementWrapper(gym.make("CartPole-v1")),
+                              lambda: MeasurementWrapper(gym.make("CartPole-v1"), lambda o, r, i: [r, r], 2)]),
+         "different observation spaces"),
+        (lambda: MeasurementWrapper(gym.make("CartPole-v1"), lambda o, r, i: [], n_measurements=0), "n_measurements must be"),
+    ],
+)  # fmt: skip
+def test_envs_that_would_break_the_measurements_are_refused(make_env, message):
+    with pytest.raises(ValueError, match=message):
+        DFP("MlpPolicy", make_env(), **SMALL)
+
+
+def test_actions_must_start_at_zero():
+    class ShiftedActions(gym.ActionWrapper):
+        def __init__(self, env):
+            super().__init__(env)
+            self.action_space = gym.spaces.Discrete(2, start=-1)
+
+        def action(self, action):
+            return action + 1
+
+    with pytest.raises(ValueError, match=r"actions are 0..n-1"):
+        DFP("MlpPolicy", MeasurementWrapper(ShiftedActions(gym.make("CartPole-v1"))), **SMALL)
+
+
+def test_frame_stacking_below_the_cumulative_reward_is_allowed():
+    with pytest.warns(UserWarning, match="cumulative reward"):
+        model = DFP("MlpPolicy", VecFrameStack(make_vec_env("CartPole-v1"), 4), **SMALL)
+    assert model.observation_space["observation"].shape == (16,)
+
+
+@pytest.mark.parametrize("returned, shown", [(None, "returned None"), ({"x": 1.0}, "returned {'x': 1.0}")])
+def test_a_measure_returning_no_numbers_is_named(returned, shown):
+    env = MeasurementWrapper(gym.make("CartPole-v1"), lambda observation, reward, info: returned, n_measurements=1)
+    with pytest.raises(ValueError, match=shown):
+        env.reset(seed=0)
+
+
+def test_set_goal_takes_an_index_and_checks_the_range():
+    env = cart_pole_env(n_envs=2)
+    set_goal(env, [0.5], indices=1)
+    np.testing.assert_array_equal(env.reset()["goal"], [[1.0], [0.5]])
+    with pytest.raises(ValueError, match=r"indices \[5\], outside the VecEnv's 0..1"):
+        set_goal(env, [0.5], indices=[5])
+
+
+def test_the_learning_rate_is_not_an_optimizer_kwarg():
+    with pytest.raises(ValueError, match="give the algorithm's learning_rate"):
+        DFP("MlpPolicy", cart_pole_env(), **{**SMALL, "policy_kwargs": dict(optimizer_kwargs=dict(lr=0.1))})
+
+
+def test_the_sampled_layers_keep_the_entrys_policy_kwargs():
+    import optuna
+
+    trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0)).ask()
+    sampled = dfp_zoo.sample_dfp_params(trial, 3, 1, {}, entry_policy_kwargs=dict(goal_direction_input=True))
+    assert sampled["policy_kwargs"]["goal_direction_input"] is True and "stream_arch" in sampled["policy_kwargs"]
+
+
+def test_the_picture_env_of_mountain_car_is_its_entrys():
+    from sb3_dfp.envs import make_dfp_env
+
+    env = make_dfp_env("MountainCar-v0")
+    assert env.reset(seed=0)[0]["goal"].tolist() == [0.0, 0.0, 1.0, 4.0]
+    assert isinstance(env.env, gym.wrappers.RepeatAction) and env.env.num_repeats == 4
