@@ -108,6 +108,24 @@ def sample_ensemble_dfp_params(
 SAMPLERS = {"dfp": sample_dfp_params, "ensemble_dfp": sample_ensemble_dfp_params}
 
 
+def _with_entry_eval_env_kwargs(original_preprocess: Any) -> Any:
+    """
+    ``ExperimentManager._preprocess_hyperparams`` for DFP and EnsembleDFP: the evaluation env takes the
+    entry's ``env_kwargs`` as the training env does (rl_zoo3 2.9 gives it only the command line's, so an
+    entry that draws goals would be evaluated on the env's default goal), unless ``--eval-env-kwargs`` is given.
+    """
+
+    @functools.wraps(original_preprocess)
+    def preprocess(self: Any, hyperparams: dict[str, Any]) -> Any:
+        processed = original_preprocess(self, hyperparams)
+        if self.algo in ALGORITHMS and self._eval_env_kwargs_args is None:
+            self.eval_env_kwargs = self.env_kwargs
+        return processed
+
+    preprocess.sb3_dfp_eval_env_kwargs = True  # type: ignore[attr-defined]
+    return preprocess
+
+
 def _with_default_config(original_init: Any) -> Any:
     """Make ``ExperimentManager`` read our hyperparameter file when no ``--conf-file`` is given."""
     signature = inspect.signature(original_init)
@@ -182,6 +200,8 @@ def register() -> None:
     manager = rl_zoo3.exp_manager.ExperimentManager
     if not getattr(manager.__init__, "sb3_dfp_default_config", False):
         manager.__init__ = _with_default_config(manager.__init__)  # type: ignore[method-assign]
+    if not getattr(manager._preprocess_hyperparams, "sb3_dfp_eval_env_kwargs", False):
+        manager._preprocess_hyperparams = _with_entry_eval_env_kwargs(manager._preprocess_hyperparams)  # type: ignore[method-assign]
     if not getattr(manager.hyperparameters_optimization, "sb3_dfp_studies", False):
         manager.hyperparameters_optimization = _for_dfp_studies(manager.hyperparameters_optimization)  # type: ignore[method-assign]
 

@@ -366,3 +366,14 @@ def test_the_picture_env_of_mountain_car_is_its_entrys():
     env = make_dfp_env("MountainCar-v0")
     assert env.reset(seed=0)[0]["goal"].tolist() == [0.0, 0.0, 1.0, 4.0]
     assert isinstance(env.env, gym.wrappers.RepeatAction) and env.env.num_repeats == 4
+
+
+def test_the_zoos_evaluation_env_takes_the_entrys_env_kwargs(tmp_path):
+    import argparse
+
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    dfp_zoo.register()
+    manager = ExperimentManager(argparse.Namespace(), "dfp", "MiniGridDFP-Medium-v0", str(tmp_path), n_timesteps=300)
+    manager._preprocess_hyperparams(manager.read_hyperparameters()[0])
+    assert manager.eval_env_kwargs == manager.env_kwargs == {"goal_space": "pos-neg-sphere"}
