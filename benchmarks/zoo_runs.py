@@ -33,12 +33,24 @@ def env_steps_at(timesteps: np.ndarray, episode_lengths: np.ndarray, action_repe
     return done_env_steps + action_repeat * (timesteps - done_timesteps)
 
 
+def action_repeat_of(config_path: Path) -> int:
+    """The env steps per action of a run, from the ``RepeatAction`` of the env_wrapper the zoo saved (1 without one)."""
+    with open(config_path) as file:
+        wrappers = dict(yaml.unsafe_load(file)).get("env_wrapper") or []
+    for wrapper in wrappers if isinstance(wrappers, list) else [wrappers]:
+        if isinstance(wrapper, dict) and "gymnasium.wrappers.RepeatAction" in wrapper:
+            return int(wrapper["gymnasium.wrappers.RepeatAction"]["num_repeats"])
+    return 1
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("log_folders", type=Path, nargs="+", help="the zoo's --log-folder of each run")
     parser.add_argument("--algo", default="dfp")
     parser.add_argument("--env", default="MountainCar-v0")
-    parser.add_argument("--action-repeat", type=int, default=1, help="env steps per model timestep (the entry's wrapper)")
+    parser.add_argument(
+        "--action-repeat", type=int, default=None, help="env steps per model timestep (default: the run's RepeatAction, or 1)"
+    )
     parser.add_argument("--out", type=Path, default=None, help="JSON lines file to append the results to")
     args = parser.parse_args()
 
@@ -48,7 +60,8 @@ def main() -> None:
             with open(run / args.env / "args.yml") as file:
                 seed = dict(yaml.unsafe_load(file))["seed"]
             evaluations = np.load(run / "evaluations.npz")
-            env_steps = env_steps_at(evaluations["timesteps"], load_results(str(run))["l"].to_numpy(), args.action_repeat)
+            action_repeat = args.action_repeat or action_repeat_of(run / args.env / "config.yml")
+            env_steps = env_steps_at(evaluations["timesteps"], load_results(str(run))["l"].to_numpy(), action_repeat)
             means = evaluations["results"].mean(axis=1)
             solved = first_solved(evaluations)
             report(
