@@ -7,6 +7,10 @@ pytest:
 pytest-fast:
 	python -m pytest tests -m "not slow"
 
+# The fast loop: everything but the integration tests (zoo commands, installs, PostgreSQL, notebook, README)
+pytest-unit:
+	python -m pytest tests -m "not integration"
+
 type:
 	mypy sb3_dfp sb3_dfp_zoo_hook.py
 
@@ -32,4 +36,4 @@ docs:
 
 commit-checks: format type lint pytest
 
-.PHONY: pytest pytest-fast type lint format check-codestyle docs commit-checks
+.PHONY: pytest pytest-fast pytest-unit type lint format check-codestyle docs commit-checks

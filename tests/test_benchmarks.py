@@ -137,14 +137,14 @@ def test_sample_efficiency_and_learning_curves(tmp_path):
 def test_minigrid_benchmark_reports_goals_per_colour(tmp_path):
     arguments = ("--seeds", "0", "--steps", "600", "--eval-episodes", "1", "--out", "maps.jsonl", "--eval-every", "300")
     run_script("minigrid_maps.py", "small", *arguments, folder=tmp_path)
-    overrides = ("--checkpoint-every", "300", "--hyperparams", "{goal_directed_episodes: 0.5}")
+    overrides = ("--checkpoint-every", "300", "--hyperparams", "{goal_directed_probability: 0.5}")
     run_script("minigrid_maps.py", "large", "--algo", "ensemble_dfp", *arguments, *overrides, folder=tmp_path)
     small, large = read_results(tmp_path / "maps.jsonl")
     assert small["eval_steps"] == [300, 600] and len(small["eval_green_goals"]) == 2
     assert small["final_green_goals"] == small["eval_green_goals"][-1]
     assert set(large["test_goals"]) == {"[0.0, 1.0]", "[1.0, 1.0]"}
     assert len(large["training_goals"]) == 2 and large["steps"] == 600
-    assert large["hyperparams"] == {"goal_directed_episodes": 0.5} and large["blue_episodes"] == []
+    assert large["hyperparams"] == {"goal_directed_probability": 0.5} and large["blue_episodes"] == []
     run_folder = tmp_path / "benchmark_logs" / "large" / "ensemble_dfp" / "seed_0"
     assert (run_folder / "model.zip").exists()
     # The exploration diagnosis along the corridor, on the checkpoints, and the exploration table
@@ -160,13 +160,13 @@ def test_minigrid_benchmark_reports_goals_per_colour(tmp_path):
     assert 1 <= last_rollout["farthest_x"][0] <= 17
     assert len(rows[0]["forward"]["blue_std"]) == 6 and (tmp_path / "corridor.png").stat().st_size > 10_000
     table = run_script("exploration_table.py", "maps.jsonl", folder=tmp_path)
-    assert "| ensemble_dfp (goal_directed_episodes=0.5), 0k steps | 0 | 0 |" in table
+    assert "| ensemble_dfp (goal_directed_probability=0.5), 0k steps | 0 | 0 |" in table
 
 
 def test_the_thesis_score_splits_into_disagreement_and_spread():
     predictions = th.randn(20, 5, 3, 6, 2) * 10.0 ** th.randint(-3, 1, (20, 1, 3, 1, 1))
     parts = score_parts(predictions, min_prediction_scale=0.05)
-    th.testing.assert_close(parts["score"], exploration_scores(predictions, 0.05, "thesis"))
+    th.testing.assert_close(parts["score"], exploration_scores(predictions, 0.05))
     th.testing.assert_close(parts["disagreement"] + parts["spread"], parts["score"])
     # Members that agree have no disagreement, whatever the shape of their prediction
     agreed = score_parts(predictions[:, :1].expand(-1, 5, -1, -1, -1), 0.05)
@@ -256,7 +256,7 @@ def test_throughput_benchmark_reports_every_contender(tmp_path):
         "DQN (zoo",
         "DFP (thesis network)",
         "DFP (shipped entry)",
-        "DFP, bootstrapped targets",
+        "DFP, weight averaging",
         "EnsembleDFP (DQN-sized)",
         "DFP collection",
         "DQN collection",
@@ -349,7 +349,7 @@ def test_prediction_errors_against_what_the_episode_did():
 def test_ensemble_mountain_car_entry_is_dfps_with_half_of_the_episodes_goal_directed():
     # The zoo reads one file per algorithm, so the entry is a copy: a change to DFP's must be made to both
     ensemble_entry = load_entry("ensemble_dfp", "MountainCar-v0")
-    assert ensemble_entry.pop("goal_directed_episodes") == 0.5
+    assert ensemble_entry.pop("goal_directed_probability") == 0.5
     assert ensemble_entry == load_entry("dfp", "MountainCar-v0")
 
 

@@ -1,15 +1,20 @@
-"""MultiHorizonReplayBuffer against a naive reference that replays the episodes step by step."""
+"""
+The replay buffers (MultiHorizonReplayBuffer against a naive reference that replays the episodes
+step by step, EventReplayBuffer's draws), and what DFP stores in them.
+"""
 
 from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
+from conftest import MODEL_LIST, corridor_env, small_model
 from gymnasium import spaces
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from stable_baselines3.common.buffers import DictReplayBuffer
+from stable_baselines3.common.vec_env import DummyVecEnv
 
-from sb3_dfp import MultiHorizonReplayBuffer
+from sb3_dfp import DFP, EventReplayBuffer, MultiHorizonReplayBuffer
 
 N_MEASUREMENTS = 2
 
@@ -117,21 +122,6 @@ class Feeder:
             targets, mask = self.reference.targets(transition_id, self.buffer.future_steps, mask_after_termination)
             np.testing.assert_array_equal(samples.target_mask[row].numpy(), mask)
             np.testing.assert_allclose(samples.targets[row].numpy(), targets, rtol=1e-5, atol=1e-5)
-            self.check_later_observations(samples, row, transition_id)
-
-    def check_later_observations(self, samples, row: int, transition_id: int) -> None:
-        """The observations ``later_steps`` after a sampled one: known where they are a stored step of its episode."""
-        episode, step = self.reference.transitions[transition_id]
-        n_added = len(episode.measurements) - 1  # transitions of the episode added so far
-        for n, k in enumerate(self.buffer.later_steps):
-            known = step + k < n_added
-            assert bool(samples.later_mask[row, n]) == known, (transition_id, k)
-            if known:
-                # Ids grow by n_envs per step
-                assert int(samples.later_observations["observation"][row, n, 0]) == transition_id + k * self.n_envs
-                np.testing.assert_allclose(
-                    samples.later_observations["measurements"][row, n].numpy(), episode.measurements[step + k], rtol=1e-6
-                )
 
 
 @settings(max_examples=60, deadline=None)
@@ -144,7 +134,6 @@ class Feeder:
     future_steps=st.sampled_from([(1,), (1, 2, 4, 8, 16, 32), (2, 3, 7)]),
     min_horizon=st.integers(1, 3),
     mask_after_termination=st.booleans(),
-    with_later_steps=st.booleans(),
     event_replay_fraction=st.sampled_from([0.0, 0.5, 1.0]),
     seed=st.integers(0, 2**16),
 )
@@ -157,13 +146,14 @@ def test_targets_match_reference(
     future_steps,
     min_horizon,
     mask_after_termination,
-    with_later_steps,
     event_replay_fraction,
     seed,
 ):
     rng = np.random.default_rng(seed)
     np.random.seed(seed)
-    buffer = MultiHorizonReplayBuffer(
+    # (the rows the event replay draws before a change get the same targets as the uniform ones)
+    events = dict(event_replay_fraction=event_replay_fraction) if event_replay_fraction > 0 else {}
+    buffer = (EventReplayBuffer if events else MultiHorizonReplayBuffer)(
         capacity * n_envs,
         make_space(),
         spaces.Discrete(3),
@@ -172,8 +162,7 @@ def test_targets_match_reference(
         future_steps=future_steps,
         min_horizon=min_horizon,
         mask_after_termination=mask_after_termination,
-        later_steps=[k for k in (1, 2, 3, 4, 8, 16) if with_later_steps and k < future_steps[-1]],
-        event_replay_fraction=event_replay_fraction,
+        **events,
     )
     feeder = Feeder(buffer, rng, p_terminate, p_truncate)
     feeder.add_steps(n_steps)
@@ -188,10 +177,8 @@ def test_event_replay_draws_the_rows_before_a_rare_change():
     """A measurement that changed once is learned from as often as one that changes every 10 steps."""
     np.random.seed(0)
     buffers = {
-        fraction: MultiHorizonReplayBuffer(
-            1000, make_space(), spaces.Discrete(2), device="cpu", event_replay_fraction=fraction
-        )
-        for fraction in (0.0, 0.5)
+        0.0: MultiHorizonReplayBuffer(1000, make_space(), spaces.Discrete(2), device="cpu"),
+        0.5: EventReplayBuffer(1000, make_space(), spaces.Discrete(2), device="cpu", event_replay_fraction=0.5),
     }
     goal = np.ones((1, N_MEASUREMENTS))
     for buffer in buffers.values():
@@ -229,7 +216,7 @@ def test_change_index_holds_the_stored_changes_oldest_first():
     """The rings the event replay draws from, checked against the changes written, as rows are overwritten."""
     rng = np.random.default_rng(0)
     n_rows, n_envs = 7, 3
-    buffer = MultiHorizonReplayBuffer(
+    buffer = EventReplayBuffer(
         n_rows * n_envs, make_space(), spaces.Discrete(2), device="cpu", n_envs=n_envs, event_replay_fraction=0.5
     )
     written = []  # per step, which (measurement, env) changed
@@ -257,20 +244,6 @@ def test_change_index_holds_the_stored_changes_oldest_first():
             count = buffer.change_counts[measurement]
             ring = np.arange(buffer.change_starts[measurement], buffer.change_starts[measurement] + count)
             assert buffer.change_positions[measurement, ring % (n_rows * n_envs)].tolist() == expected
-
-
-def test_event_replay_fraction_is_checked():
-    with pytest.raises(ValueError, match="event_replay_fraction"):
-        MultiHorizonReplayBuffer(8, make_space(), spaces.Discrete(2), event_replay_fraction=1.5)
-
-
-def test_later_steps_are_checked():
-    with pytest.raises(ValueError, match="smaller than the largest future step"):
-        MultiHorizonReplayBuffer(8, make_space(), spaces.Discrete(2), future_steps=(1, 2, 4), later_steps=(4,))
-    # Without later steps the samples carry none
-    buffer = MultiHorizonReplayBuffer(8, make_space(), spaces.Discrete(2), device="cpu")
-    Feeder(buffer, np.random.default_rng(0)).add_steps(4)
-    assert buffer.sample(4).later_observations is None
 
 
 def test_timeouts_as_terminations_when_not_handled():
@@ -313,19 +286,6 @@ def test_truncate_last_trajectory_stops_targets():
     feeder.check_samples()
 
 
-def test_non_finite_measurement_is_refused():
-    buffer = MultiHorizonReplayBuffer(8, make_space(), spaces.Discrete(2), device="cpu")
-    obs = {"measurements": np.array([[0.0, np.nan]]), "goal": np.ones((1, 2)), "observation": np.zeros((1, 1))}
-    with pytest.raises(ValueError, match="non-finite measurement"):
-        buffer.add(obs, obs, np.zeros((1, 1)), np.zeros(1), np.zeros(1), [{}])
-
-
-@pytest.mark.parametrize("future_steps", [(), (0, 1), (2, 1), (1, 1), (1.5,)])
-def test_bad_future_steps(future_steps):
-    with pytest.raises(ValueError, match="future_steps"):
-        MultiHorizonReplayBuffer(8, make_space(), spaces.Discrete(2), future_steps=future_steps)
-
-
 def test_memory_does_not_grow_with_the_horizons():
     def stored_bytes(buffer) -> int:
         """Every array the buffer holds, wherever it keeps it."""
@@ -341,3 +301,37 @@ def test_memory_does_not_grow_with_the_horizons():
     # Only the measurements of the next observations are kept: less than SB3's own buffer holds
     assert set(long.next_observations) == {"measurements"}
     assert stored_bytes(long) < stored_bytes(DictReplayBuffer(1000, make_space(), spaces.Discrete(2)))
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_event_replay_fraction_chooses_the_event_replay_buffer(model_class):
+    uniform = small_model(model_class).replay_buffer
+    assert type(uniform) is MultiHorizonReplayBuffer
+    events = small_model(model_class, event_replay_fraction=0.25).replay_buffer
+    assert type(events) is EventReplayBuffer and events.event_replay_fraction == 0.25
+    # A given class that agrees with the fraction is used
+    given = small_model(model_class, event_replay_fraction=0.5, replay_buffer_class=EventReplayBuffer).replay_buffer
+    assert type(given) is EventReplayBuffer and given.event_replay_fraction == 0.5
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_stored_transitions_are_those_sb3_would_store(model_class):
+    # DFP copies only the next measurements; the buffer then holds what SB3's own method stores
+    env = DummyVecEnv([lambda: corridor_env(max_steps=5), lambda: corridor_env(max_steps=7)])
+    model = small_model(model_class, env=env)
+    ours, theirs = (type(model.replay_buffer)(100, env.observation_space, env.action_space, n_envs=2) for _ in range(2))
+    obs = env.reset()
+    for _ in range(23):
+        actions = np.random.randint(3, size=2)
+        next_obs, rewards, dones, infos = env.step(actions)
+        model._last_obs = obs
+        model_class._store_transition(model, ours, actions, next_obs, rewards, dones, infos)
+        assert model._last_obs is next_obs
+        model._last_obs = obs
+        super(DFP, model)._store_transition(theirs, actions, next_obs, rewards, dones, infos)
+        obs = next_obs
+    assert ours.pos == theirs.pos == 23 and ours.dones.sum() == 4 + 3  # ends of different lengths per env
+    for key in ours.observations:
+        np.testing.assert_array_equal(ours.observations[key][:23], theirs.observations[key][:23])
+    np.testing.assert_array_equal(ours.next_observations["measurements"], theirs.next_observations["measurements"])
+    np.testing.assert_array_equal(ours.rows_to_episode_end, theirs.rows_to_episode_end)

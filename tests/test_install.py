@@ -12,12 +12,12 @@ from pathlib import Path
 
 import pytest
 import torch
-from test_zoo import FAST, run
+from conftest import FAST_ZOO, run
 
 REPOSITORY = Path(__file__).parent.parent
 # On one xdist worker: each worker builds its own wheel, and two builds at once share the source
 # tree's build/ folder (a wheel without the package came out of that race)
-pytestmark = pytest.mark.xdist_group("install")
+pytestmark = [pytest.mark.integration, pytest.mark.xdist_group("install")]
 
 
 def torch_requirement() -> str:
@@ -59,7 +59,7 @@ def test_the_base_install_trains(tmp_path, wheel):
 
 def test_the_zoo_extra_trains_enjoys_and_optimizes(tmp_path, wheel):
     python = fresh_venv(tmp_path, wheel, "zoo")
-    output = run([python, "-m", "rl_zoo3.train", "--algo", "dfp", "--env", "CartPole-v1", "-n", "600", *FAST], tmp_path)
+    output = run([python, "-m", "rl_zoo3.train", "--algo", "dfp", "--env", "CartPole-v1", "-n", "600", *FAST_ZOO], tmp_path)
     assert f"Loading hyperparameters from: {tmp_path / 'venv'}" in output and "sb3_dfp/hyperparams/dfp.yml" in output
     enjoy = [python, "-m", "rl_zoo3.enjoy", "--algo", "dfp", "--env", "CartPole-v1", "-f", "logs", "-n", "100", "--no-render"]
     assert "Mean reward" in run(enjoy, tmp_path) or "Atari Episode" in run(enjoy, tmp_path)
@@ -67,7 +67,7 @@ def test_the_zoo_extra_trains_enjoys_and_optimizes(tmp_path, wheel):
     optimize += ["--seed", "0"]  # seeded, so that the sampled trial (and the test's time) repeats
     study = ["--storage", "study.log", "--study-name", "study"]
     command = [python, "-m", "rl_zoo3.train", "--algo", "ensemble_dfp", "--env", "CartPole-v1", "-n", "600"]
-    assert "Number of finished trials:  1" in run([*command, *optimize, *study, *FAST], tmp_path)
+    assert "Number of finished trials:  1" in run([*command, *optimize, *study, *FAST_ZOO], tmp_path)
 
 
 def test_the_distributed_extra_tunes_on_postgresql(tmp_path, wheel, postgres_url):
@@ -81,7 +81,7 @@ def test_the_distributed_extra_tunes_on_postgresql(tmp_path, wheel, postgres_url
     optimize += ["--seed", "0"]  # as above
     command = [python, "-m", "rl_zoo3.train", "--algo", "dfp", "--env", "CartPole-v1", "-n", "600", *optimize]
     try:
-        run([*command, "--storage", postgres_url, "--study-name", study_name, *FAST], tmp_path)
+        run([*command, "--storage", postgres_url, "--study-name", study_name, *FAST_ZOO], tmp_path)
         trials = optuna.load_study(study_name=study_name, storage=postgres_url).trials
         assert [trial.state for trial in trials] == [optuna.trial.TrialState.COMPLETE]
     finally:

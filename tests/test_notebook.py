@@ -4,7 +4,10 @@ import os
 from pathlib import Path
 
 import nbformat
+import pytest
 from nbclient import NotebookClient
+
+pytestmark = pytest.mark.integration
 
 NOTEBOOK = Path(__file__).parent.parent / "docs" / "examples" / "quickstart.ipynb"
 

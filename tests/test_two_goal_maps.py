@@ -126,15 +126,6 @@ def test_goal_options():
     np.testing.assert_array_equal(sampled.step(LEFT)[0]["goal"], [0.0, 1.0])
 
 
-def test_dfp_trains_on_a_map_by_its_id():
-    from sb3_dfp import DFP
-
-    model = DFP("MlpPolicy", MAP_IDS["small"], learning_starts=100, policy_kwargs=dict(stream_arch=[64]))
-    model.learn(300)
-    # The thesis' MiniGrid perception: the one-hot view through 128 -> 128
-    assert model.policy.features_extractor.features_dim == 7 * 7 * 20
-
-
 def random_walk_discoveries(map_name: str, n_episodes: int = 100) -> np.ndarray:
     """Fraction of random-walk episodes that reach each goal at least once."""
     env = gym.make(MAP_IDS[map_name])

@@ -11,6 +11,7 @@ from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_dfp.common.parameters import check_future_steps
 from sb3_dfp.common.utils import refuse_owned_kwargs
 
 if TYPE_CHECKING:
@@ -48,6 +49,12 @@ def check_load_arguments(
     wrapped = None if env is None else algorithm._wrap_env(maybe_make_env(env, verbose=0), saved["verbose"])
     if not issubclass(saved["policy_class"], algorithm.policy_aliases["MlpPolicy"]):
         return wrapped  # (the constructor refuses a file of the other algorithm, naming the class to load it with)
+    # (checked first: the other values' checks count on the number of offsets)
+    if "future_steps" in overrides and check_future_steps(overrides["future_steps"]) != tuple(saved["future_steps"]):
+        raise ValueError(
+            f"load() was given future_steps={overrides['future_steps']}, the saved weights were trained with "
+            f"{tuple(saved['future_steps'])}: they are part of what the network computes; keep them, or train a new model."
+        )
     checked = []
     for data in (saved, {**saved, **overrides}):
         probe = algorithm.__new__(algorithm)

@@ -1,0 +1,150 @@
+"""Both algorithms learn on the envs: the training loop, its logs, its seeds, its loss."""
+
+import gymnasium as gym
+import numpy as np
+import pandas as pd
+import pytest
+import torch as th
+from conftest import MODEL_LIST, SMALL_NET, corridor_env, small_model
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+from sb3_dfp import DFP, MeasurementWrapper
+from sb3_dfp.common.utils import masked_mse_loss
+from sb3_dfp.envs.corridor import TwoGoalCorridor, corridor_measurements
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_step_learning_rate_is_logged_and_decays(model_class, tmp_path):
+    model = small_model(model_class, learning_rate=1e-3, train_freq=1)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(400, log_interval=1)
+    log = pd.read_csv(tmp_path / "progress.csv")
+    assert {"train/loss", "rollout/exploration_rate", "train/learning_rate"} <= set(log.columns)
+    learning_rates = log["train/learning_rate"].dropna()
+    # The thesis' step: x0.2 once half of the training is done
+    assert learning_rates.iloc[0] == pytest.approx(1e-3)
+    assert learning_rates.iloc[-1] == pytest.approx(2e-4)
+    assert learning_rates.is_monotonic_decreasing
+    assert log["rollout/exploration_rate"].dropna().is_monotonic_decreasing
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_same_seed_same_run(model_class):
+    def run(seed):
+        model = small_model(model_class, seed=seed, train_freq=1)
+        model.learn(300)
+        return th.cat([p.flatten() for p in model.policy.parameters()])
+
+    first = run(3)
+    th.testing.assert_close(first, run(3), rtol=0, atol=0)
+    assert not th.allclose(first, run(4))
+
+
+@pytest.mark.parametrize("vec_env_cls", [DummyVecEnv, SubprocVecEnv])
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_multi_env(model_class, vec_env_cls):
+    env = make_vec_env(corridor_env, n_envs=2, vec_env_cls=vec_env_cls)
+    model = small_model(model_class, env=env, train_freq=2)
+    model.learn(300)
+    assert model.replay_buffer.n_envs == 2
+    assert model.replay_buffer.size() == 150
+    env.close()
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_tensorboard_and_progress_bar(model_class, tmp_path):
+    model = small_model(model_class, tensorboard_log=str(tmp_path))
+    model.learn(200, progress_bar=True)
+    # The run is named after the class
+    assert list(tmp_path.glob(f"{model_class.__name__}_1/events.out.tfevents.*"))
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_plain_env_uses_cumulative_reward(model_class):
+    with pytest.warns(UserWarning, match="cumulative reward"):
+        model = model_class("MlpPolicy", "CartPole-v1", learning_starts=50, policy_kwargs=SMALL_NET)
+    assert model.observation_space["measurements"].shape == (1,)
+    obs = model.env.reset()
+    np.testing.assert_array_equal(obs["goal"], [[1.0]])
+    model.learn(200)
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_trains_on_a_minigrid_map_by_its_id(model_class):
+    model = model_class("MlpPolicy", "MiniGridDFP-Small-v0", learning_starts=100, policy_kwargs=dict(stream_arch=[64]))
+    model.learn(300)
+    assert model._n_updates > 0
+    # The thesis' MiniGrid perception: the one-hot view through 128 -> 128
+    assert model.policy.network.perception[0].features_dim == 7 * 7 * 20
+
+
+@pytest.mark.parametrize("n_copies", [1, 3])
+def test_loss_is_the_mse_of_the_taken_action_over_unmasked_targets(n_copies):
+    rng = np.random.default_rng(0)
+    batch, n_actions, n_steps, n_measurements = 8, 3, 6, 3
+    predictions = th.as_tensor(rng.normal(size=(batch, n_copies, n_actions, n_steps, n_measurements)), dtype=th.float32)
+    actions = th.as_tensor(rng.integers(0, n_actions, size=(batch, 1)))
+    targets = th.as_tensor(rng.normal(size=(batch, 1, n_steps, n_measurements)), dtype=th.float32)
+    mask = th.as_tensor(rng.random((batch, 1, n_steps)) < 0.7)
+    scales = np.array([2.0, 1.0, 4.0])
+    total = 0.0
+    for copy in range(n_copies):
+        errors = []
+        for b in range(batch):
+            for k in range(n_steps):
+                if mask[b, 0, k]:
+                    scaled_target = targets[b, 0, k].numpy() / scales
+                    errors += list((predictions[b, copy, actions[b, 0], k].numpy() - scaled_target) ** 2)
+        total += np.mean(errors)
+    # The predictions of the actions taken, with the copies' dimension only where there are several
+    taken = predictions[th.arange(batch), :, actions[:, 0]]
+    if n_copies == 1:
+        taken, targets, mask = taken[:, 0], targets[:, 0], mask[:, 0]
+    loss = masked_mse_loss(taken, targets / th.as_tensor(scales, dtype=th.float32), mask)
+    assert loss.item() == pytest.approx(total, rel=1e-5)
+
+
+@pytest.mark.slow
+def test_learns_two_goals_and_follows_a_goal_switched_at_test_time():
+    # The goal-following corridor (docs/dfp.md): 4 steps from the middle to either end, 60 steps,
+    # so 15 goals of one colour at best; the counters grow all episode, past what early training sees
+    def make_env(**kwargs) -> gym.Env:
+        corridor = TwoGoalCorridor(length=9, max_steps=60)
+        return MeasurementWrapper(corridor, corridor_measurements, n_measurements=3, **kwargs)
+
+    model = DFP(
+        "MlpPolicy",
+        make_vec_env(make_env, n_envs=2, seed=0, env_kwargs=dict(goal_space="pos-neg")),
+        learning_rate=1e-3,
+        learning_starts=500,
+        train_freq=1,
+        exploration_fraction=0.3,
+        measurement_scales=(1.0, 1.0, 10.0),
+        # The thesis' coefficients weigh the offsets 8, 16 and 32 alone, which in this corridor
+        # (a goal every 4 steps) never tell "stay once, then go" from "go": the greedy policy can
+        # stay for ever; with every offset weighed it cannot (docs/dfp.md, "A one-step delay")
+        temporal_coefficients="uniform",
+        # The setting recommended for goals drawn per episode: without it, with the libraries of
+        # 2026-12-14, seed 0 stalled at 10 of 15 blue and seed 1 took blue for [1, 0] (docs/dfp.md)
+        policy_kwargs=dict(goal_direction_input=True),
+        seed=0,
+    )
+    model.learn(12_000)
+
+    test_env = make_vec_env(make_env, n_envs=1, seed=1)
+    for goal, asked in (([1.0, 0.0, 0.0], 0), ([0.0, 1.0, 0.0], 1), ([1.0, -1.0, 0.0], 0), ([-1.0, 1.0, 0.0], 1)):
+        test_env.env_method("set_goal", goal)
+        obs, done = test_env.reset(), False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, dones, infos = test_env.step(action)
+            done = dones[0]
+        goals_reached = infos[0]["terminal_observation"]["measurements"][:2]
+        # The asked colour, at least 80% of the optimum 15 (some seeds still stall late: docs/dfp.md), never the other
+        assert goals_reached[asked] >= 12, (goal, goals_reached)
+        assert goals_reached[1 - asked] == 0, (goal, goals_reached)
+    # The step counter only decreases: linear outputs predict its negative change
+    obs = test_env.reset()
+    np.testing.assert_allclose(model.predict_future(obs)[0, :, :4, 2], -np.array([[1, 2, 4, 8]] * 3), atol=0.5)
