@@ -11,23 +11,22 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from benchmark_utils import load_entry, make_env, make_model, read_entries
+from ensemble_exploration import score_parts
+from goal_following_table import green_kept_per_seed
+from minigrid_maps import first_optimum_and_kept
+from mountain_car_action_values import Counterfactual
+from mountain_car_energy_pumping import PushWithTheVelocity
+from prediction_errors import episode_statistics
+from sample_efficiency import TimedEvalCallback, stayed_solved
 from stable_baselines3 import DQN
+from zoo_runs import env_steps_at
+
+from sb3_dfp import DFP
+from sb3_dfp.ensemble_dfp.policies import exploration_scores
+from sb3_dfp.envs import MountainCarEnergyMeasurements
 
 BENCHMARKS = Path(__file__).parent.parent / "benchmarks"
-sys.path.insert(0, str(BENCHMARKS))
-from benchmark_utils import load_entry, make_env, make_model, read_entries  # noqa: E402
-from ensemble_exploration import score_parts  # noqa: E402
-from goal_following_table import green_kept_per_seed  # noqa: E402
-from minigrid_maps import first_optimum_and_kept  # noqa: E402
-from mountain_car_action_values import Counterfactual  # noqa: E402
-from mountain_car_energy_pumping import PushWithTheVelocity  # noqa: E402
-from prediction_errors import episode_statistics  # noqa: E402
-from sample_efficiency import TimedEvalCallback, stayed_solved  # noqa: E402
-from zoo_runs import env_steps_at  # noqa: E402
-
-from sb3_dfp import DFP  # noqa: E402
-from sb3_dfp.ensemble_dfp.policies import exploration_scores  # noqa: E402
-from sb3_dfp.envs import MountainCarEnergyMeasurements  # noqa: E402
 
 
 def run_script(name: str, *arguments: str, folder: Path) -> str:
