@@ -1,7 +1,14 @@
 """Shared by the benchmark scripts: models and envs from the shipped RL Zoo hyperparameters, results as JSON lines."""
 
 import argparse
+import datetime
+import hashlib
+import inspect
 import json
+import os
+import platform
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +20,10 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_dfp.zoo import ALGORITHMS, hyperparams_path
+
+REPOSITORY = Path(__file__).resolve().parent.parent
+# The paths whose uncommitted changes would make a result differ from its commit's
+RESULT_PATHS = ("sb3_dfp", "benchmarks", "hyperparams")
 
 # Zoo entries that are not constructor arguments
 NOT_KWARGS = {"n_timesteps", "env_wrapper", "env_kwargs", "n_envs", "normalize", "frame_stack", "callback"}
@@ -105,3 +116,87 @@ def add_run_arguments(parser: argparse.ArgumentParser, default_seeds: list[int])
         "--hyperparams", type=yaml.safe_load, default={}, help='YAML mapping over the shipped entry: "{batch_size: 256}"'
     )
     parser.add_argument("--out", type=Path, default=None, help="JSON lines file to append the results to")
+
+
+def _git(*arguments: str) -> str:
+    """A git command's output in this repository ("" outside a git checkout)."""
+    try:
+        return subprocess.run(["git", *arguments], cwd=REPOSITORY, capture_output=True, text=True, check=True).stdout.rstrip()
+    except (OSError, subprocess.CalledProcessError):
+        return ""
+
+
+def _as_json(value: Any) -> Any:
+    """``value`` as JSON can hold it: containers element by element, anything else that is no number or string by its repr."""
+    if isinstance(value, dict):
+        return {str(key): _as_json(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_as_json(item) for item in value]
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    if hasattr(value, "item") and getattr(value, "size", None) == 1:  # numpy and torch scalars
+        return value.item()
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return repr(value)
+
+
+def resolved_hyperparameters(model: BaseAlgorithm) -> dict[str, Any]:
+    """
+    Every constructor argument of ``model``'s class as the model holds it after construction (the
+    class' defaults included), so that a result line says what ran, not only what was given.
+    Arguments the model keeps under no attribute of their name are left out.
+    """
+    resolved = {}
+    for name in inspect.signature(type(model).__init__).parameters:
+        if name in ("self", "env", "verbose", "device", "_init_setup_model", "tensorboard_log") or not hasattr(model, name):
+            continue
+        resolved[name] = _as_json(getattr(model, name))
+    resolved["policy"] = type(model.policy).__name__
+    return resolved
+
+
+def code_state() -> dict[str, Any]:
+    """
+    The commit checked out, the files under ``RESULT_PATHS`` that differ from it (untracked ones
+    included) and a hash of those differences (the tracked files' diff and the untracked files'
+    contents), which tells two working trees on the same commit apart.
+    """
+    changed = _git("status", "--porcelain", "--untracked-files=all", "--", *RESULT_PATHS).splitlines()
+    digest = hashlib.sha256(_git("diff", "HEAD", "--", *RESULT_PATHS).encode())
+    for line in sorted(changed):
+        path = REPOSITORY / line[3:]
+        if line.startswith("??") and path.is_file():
+            digest.update(line[3:].encode() + b"\0" + path.read_bytes())
+    return {
+        "commit": _git("rev-parse", "HEAD"),
+        "uncommitted_changes": sorted(line[3:] for line in changed),
+        "uncommitted_diff_sha256": digest.hexdigest() if changed else None,
+        "read_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+# Read when a script imports this module, about when it imports the package: the code it runs,
+# even if the checkout changes (another commit, edits) while it trains
+CODE_AT_START = code_state()
+
+
+def manifest(seeds: list[int], hyperparameters: dict[str, Any], **details: Any) -> dict[str, Any]:
+    """
+    What every result line carries to be reproduced: the code the process runs (the commit and the
+    uncommitted changes under ``RESULT_PATHS`` when it started, see :data:`CODE_AT_START`), the
+    command, the seeds, the fully resolved hyperparameters, the date and the machine.
+
+    :param seeds: the seeds of the run (or of the runs the line sums up)
+    :param hyperparameters: the hyperparameters, resolved (see :func:`resolved_hyperparameters`)
+    :param details: anything else the line needs to be rerun (env, wrappers, budget...)
+    """
+    return {
+        **CODE_AT_START,
+        "command": " ".join([Path(sys.executable).name, *sys.argv]),
+        "seeds": list(seeds),
+        "hyperparameters": _as_json(hyperparameters),
+        **_as_json(details),
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "machine": {"platform": platform.platform(), "nproc": os.cpu_count(), "python": platform.python_version()},
+    }

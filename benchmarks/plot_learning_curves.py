@@ -3,7 +3,7 @@ Learning curves of ``sample_efficiency.py``'s runs: the greedy mean reward of ev
 env steps, one colour per algorithm; a run ends where it solved (mean >= -110), marked by a dot.
 Also prints the table of steps to solve (Markdown)::
 
-    python benchmarks/plot_learning_curves.py --log-folder benchmark_logs --out docs/images/mountain_car_learning_curves.png
+    python benchmarks/plot_learning_curves.py --log-folder benchmark_logs --out docs/images/mountain_car_first_touch_curves.png
 """
 
 import argparse
@@ -31,7 +31,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--log-folder", type=Path, default=Path("benchmark_logs"))
     parser.add_argument("--algo", nargs="+", default=list(LABELS))
-    parser.add_argument("--out", type=Path, default=Path("mountain_car_learning_curves.png"))
+    parser.add_argument("--out", type=Path, default=Path("mountain_car_first_touch_curves.png"))
     args = parser.parse_args()
 
     figure, axes = plt.subplots(figsize=(8, 4.5))

@@ -57,7 +57,7 @@ FILES: dict[str, tuple[str, list[tuple[str, str]], list[str], str | None, str | 
             f"{SAMPLE} --algo dfp ensemble_dfp --seeds 0 1 2 3 4 --log-folder docs/results/mountain_car",
             f"{SAMPLE} --algo dqn qrdqn --seeds 0 1 2 3 4 --eval-every 10000 --log-folder docs/results/mountain_car",
             "python benchmarks/plot_learning_curves.py --log-folder docs/results/mountain_car "
-            "--out docs/images/mountain_car_learning_curves.png",
+            "--out docs/images/mountain_car_first_touch_curves.png",
         ],
         "docs/results/mountain_car/",
         "sample_efficiency.py then stopped each run at its first evaluation >= -110 (first touch); the table is the "
