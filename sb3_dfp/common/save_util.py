@@ -50,7 +50,7 @@ def check_load_arguments(
     if not issubclass(saved["policy_class"], algorithm.policy_aliases["MlpPolicy"]):
         return wrapped  # (the constructor refuses a file of the other algorithm, naming the class to load it with)
     # (checked first: the other values' checks count on the number of offsets)
-    if "future_steps" in overrides and check_future_steps(overrides["future_steps"]) != tuple(saved["future_steps"]):
+    if "future_steps" in overrides and len(check_future_steps(overrides["future_steps"])) != len(saved["future_steps"]):
         raise ValueError(
             f"load() was given future_steps={overrides['future_steps']}, the saved weights were trained with "
             f"{tuple(saved['future_steps'])}: they are part of what the network computes; keep them, or train a new model."
