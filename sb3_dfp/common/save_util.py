@@ -39,6 +39,8 @@ def check_load_arguments(
         raise TypeError(f"{algorithm.__name__}.load() got {unknown}, which are no parameters of {algorithm.__name__}: a typo?")
     refuse_owned_kwargs(overrides.get("policy_kwargs"), "policy_kwargs", algorithm.owned_policy_kwargs)
     refuse_owned_kwargs(overrides.get("replay_buffer_kwargs"), "replay_buffer_kwargs", algorithm.owned_replay_buffer_kwargs)
+    if not overrides and env is None:
+        return None  # (nothing to compare: the file is read once, by SB3's load)
     start = path.tell() if isinstance(path, io.BufferedIOBase) else 0
     saved, _, _ = load_from_zip_file(path, device=device, custom_objects=custom_objects)
     if isinstance(path, io.BufferedIOBase):
