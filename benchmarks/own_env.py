@@ -124,17 +124,25 @@ EXAMPLE_GOALS = {
 }
 
 
-def example_wrapper(env: gym.Env, goal: Sequence[float] | None = None, goal_space: str | None = GOAL_SPACE) -> gym.Env:
-    """The example's wrappers around Acrobot-v1: an action every 4 env steps, the three measurements."""
-    repeated = RepeatAction(env, num_repeats=ACTION_REPEAT)
+def example_wrapper(
+    env: gym.Env,
+    goal: Sequence[float] | None = None,
+    goal_space: str | None = GOAL_SPACE,
+    action_repeat: int = ACTION_REPEAT,
+) -> gym.Env:
+    """The example's wrappers around Acrobot-v1: an action every ``action_repeat`` env steps, the three measurements."""
+    repeated = RepeatAction(env, num_repeats=action_repeat) if action_repeat > 1 else env
     return MeasurementWrapper(repeated, AcrobotMeasure, goal=goal, goal_space=goal_space)
 
 
-def build(setup: str, seed: int, overrides: dict[str, Any], budget: int = BUDGET) -> tuple[BaseAlgorithm, int, dict[str, Any]]:
+def build(
+    setup: str, seed: int, overrides: dict[str, Any], budget: int = BUDGET, action_repeat: int = ACTION_REPEAT
+) -> tuple[BaseAlgorithm, int, dict[str, Any]]:
     """
     The setup's model on its training env.
 
     :param budget: in env steps
+    :param action_repeat: the example's env steps per action
 
     :return: the model, its budget in model timesteps (env steps / action repeat), how its env is made
     """
@@ -144,11 +152,11 @@ def build(setup: str, seed: int, overrides: dict[str, Any], budget: int = BUDGET
         return model, budget, {"env": ENV_ID, "wrappers": ["sb3_dfp.VecCumulativeReward (DFP's default)"]}
     if setup == "dfp-example":
         # (make_vec_env puts its Monitor under the wrappers: it counts env steps, not actions)
-        env = make_vec_env(ENV_ID, seed=seed, wrapper_class=example_wrapper)
+        env = make_vec_env(ENV_ID, seed=seed, wrapper_class=example_wrapper, wrapper_kwargs=dict(action_repeat=action_repeat))
         model = DFP("MlpPolicy", env, seed=seed, **{**EXAMPLE_HYPERPARAMETERS, **overrides})
-        wrappers = [f"gymnasium.wrappers.RepeatAction(num_repeats={ACTION_REPEAT})"]
+        wrappers = [f"gymnasium.wrappers.RepeatAction(num_repeats={action_repeat})"] if action_repeat > 1 else []
         wrappers.append(f"sb3_dfp.MeasurementWrapper(measure=own_env:AcrobotMeasure, goal_space={GOAL_SPACE!r})")
-        return model, budget // ACTION_REPEAT, {"env": ENV_ID, "wrappers": wrappers}
+        return model, budget // action_repeat, {"env": ENV_ID, "wrappers": wrappers}
     if setup == "dqn":
         entry = load_entry("dqn", ENV_ID, overrides)
         model = make_model("dqn", entry, make_vec_env(ENV_ID, seed=seed), seed)
@@ -203,22 +211,24 @@ def final_spread(model: DFP, batch_size: int = 1024) -> dict[str, float]:
     return {"spread": round(spread, 4), "mean_abs_objective": round(typical, 4), "relative": round(spread / typical, 4)}
 
 
-def evaluation_env(setup: str, goal: Sequence[float] | None) -> gym.Env:
+def evaluation_env(setup: str, goal: Sequence[float] | None, action_repeat: int) -> gym.Env:
     """One env for the greedy test episodes, with the setup's wrappers and ``goal`` fixed."""
     if setup == "dfp-example":
-        return example_wrapper(gym.make(ENV_ID), goal=goal, goal_space=None)
+        return example_wrapper(gym.make(ENV_ID), goal=goal, goal_space=None, action_repeat=action_repeat)
     if setup == "dfp-defaults":
         return MeasurementWrapper(gym.make(ENV_ID))  # as DFP's VecCumulativeReward: the return, goal [1]
     return gym.make(ENV_ID)
 
 
-def evaluate(model: BaseAlgorithm, setup: str, goal: Sequence[float] | None, episodes: int) -> dict[str, Any]:
+def evaluate(
+    model: BaseAlgorithm, setup: str, goal: Sequence[float] | None, episodes: int, action_repeat: int = ACTION_REPEAT
+) -> dict[str, Any]:
     """
     The greedy policy's episodes from the same starts for every model: returns (env reward, -1 per
     env step until the goal), whether the goal was reached, the tip height and the energy at every
     action (the example's measure, whatever the setup measures).
     """
-    env, measure = evaluation_env(setup, goal), AcrobotMeasure()
+    env, measure = evaluation_env(setup, goal, action_repeat), AcrobotMeasure()
     returns, reached, heights, energies, traces = [], [], [], [], []
     for episode in range(episodes):
         observation, _ = env.reset(seed=EVALUATION_SEED + episode)
@@ -253,7 +263,8 @@ def evaluate(model: BaseAlgorithm, setup: str, goal: Sequence[float] | None, epi
 
 def run(setup: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     """Train one setup on one seed, evaluate its final policy, and return its result line."""
-    model, timesteps, env_description = build(setup, seed, args.hyperparams, args.budget)
+    action_repeat = args.action_repeat if setup == "dfp-example" else 1
+    model, timesteps, env_description = build(setup, seed, args.hyperparams, args.budget, action_repeat)
     spreads = ObjectiveSpreadLog()
     start = time.perf_counter()
     model.learn(timesteps, callback=spreads)
@@ -261,12 +272,12 @@ def run(setup: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     env_steps = monitored_env_steps(model.get_env())
     goals: dict[str, list[float] | None] = args.goals if setup == "dfp-example" else {"default": None}
     start = time.perf_counter()
-    evaluations = {name: evaluate(model, setup, goal, args.eval_episodes) for name, goal in goals.items()}
+    evaluations = {name: evaluate(model, setup, goal, args.eval_episodes, action_repeat) for name, goal in goals.items()}
     details = dict(
         setup=setup,
         budget_env_steps=args.budget,
         model_timesteps=timesteps,
-        action_repeat=ACTION_REPEAT if setup == "dfp-example" else 1,
+        action_repeat=action_repeat,
         overrides=args.hyperparams,
         evaluation=f"final policy, greedy, {args.eval_episodes} episodes from reset(seed={EVALUATION_SEED} + i)",
         **env_description,
@@ -307,7 +318,7 @@ def plot(results: list[dict[str, Any]], picture: Path, seeds: Sequence[int]) -> 
         for result in lines:
             evaluation = result["evaluations"][name]
             trace = evaluation["height_traces"][0]
-            env_steps = ACTION_REPEAT * (1 + np.arange(len(trace)))
+            env_steps = result["manifest"]["action_repeat"] * (1 + np.arange(len(trace)))
             label = f"seed {result['seed']}: {evaluation['mean_return']:.0f}"
             axis.plot(env_steps, trace, linewidth=1, label=label)
         axis.axhline(1.0, color="black", linestyle="--", linewidth=0.8)
@@ -389,6 +400,7 @@ def main() -> None:
     parser.add_argument("--setup", nargs="+", choices=SETUPS, default=list(SETUPS), help="which setups to train")
     parser.add_argument("--seeds", type=int, nargs="+", default=[100, 101, 102])
     parser.add_argument("--budget", type=int, default=BUDGET, help="env steps of training, for every setup")
+    parser.add_argument("--action-repeat", type=int, default=ACTION_REPEAT, help="the example's env steps per action")
     parser.add_argument("--eval-episodes", type=int, default=20, help="greedy test episodes of the final policy, per goal")
     parser.add_argument(
         "--goals",
