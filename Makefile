@@ -1,5 +1,5 @@
 SHELL=/bin/bash
-LINT_PATHS=sb3_dfp/ tests/ benchmarks/ setup.py sb3_dfp_zoo_hook.py
+LINT_PATHS=sb3_dfp/ tests/ benchmarks/ docs/reports/diagnostics/ setup.py sb3_dfp_zoo_hook.py
 
 pytest:
 	python -m pytest tests

@@ -96,7 +96,7 @@ def run(map_name: str, algo: str, seed: int, args: argparse.Namespace) -> dict[s
         eval_env = make_env(entry, env_id, seed + 10_000)
         callbacks = [EvalCallback(eval_env, n_eval_episodes=1, eval_freq=args.eval_every, log_path=str(log_path), verbose=0)]
     if args.checkpoint_every:
-        # Models along the training, e.g. for benchmarks/ensemble_exploration.py
+        # Models along the training, e.g. for docs/reports/diagnostics/ensemble_exploration.py
         callbacks.append(CheckpointCallback(args.checkpoint_every, str(log_path / "checkpoints"), name_prefix="model"))
     steps = args.steps or int(entry["n_timesteps"])
     model.learn(steps, callback=CallbackList(callbacks))

@@ -47,8 +47,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_dfp import DFP, Measure, MeasurementWrapper
 from sb3_dfp.common.contract import GOAL_KEY, OBSERVATION_KEY
-from sb3_dfp.common.policies import goal_objective
-from sb3_dfp.common.utils import objective_spread
+from sb3_dfp.common.utils import objective_statistics
 
 ENV_ID = "Acrobot-v1"
 SETUPS = ("dfp-defaults", "dfp-example", "dqn")
@@ -205,10 +204,9 @@ def final_spread(model: DFP, batch_size: int = 1024) -> dict[str, float]:
     with th.no_grad():
         predictions = model.policy(samples.observations)
     goal = samples.observations[GOAL_KEY].float()
-    coefficients = model.policy.temporal_coefficients
-    spread = objective_spread(predictions, goal, coefficients)
-    typical = goal_objective(predictions, goal, coefficients).abs().mean().item()
-    return {"spread": round(spread, 4), "mean_abs_objective": round(typical, 4), "relative": round(spread / typical, 4)}
+    statistics = objective_statistics(predictions, goal, model.policy.temporal_coefficients)
+    spread, size = statistics["objective_spread"], statistics["objective_size"]
+    return {"spread": round(spread, 4), "mean_abs_objective": round(size, 4), "relative": round(spread / size, 4)}
 
 
 def evaluation_env(setup: str, goal: Sequence[float] | None, action_repeat: int) -> gym.Env:

@@ -1,6 +1,7 @@
 """The benchmark scripts keep running (tiny budgets: what they measure is not checked here)."""
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -26,12 +27,19 @@ from sb3_dfp import DFP
 from sb3_dfp.ensemble_dfp.policies import exploration_scores
 from sb3_dfp.envs import MountainCarEnergyMeasurements
 
-BENCHMARKS = Path(__file__).parent.parent / "benchmarks"
+REPOSITORY = Path(__file__).parent.parent
+BENCHMARKS = REPOSITORY / "benchmarks"
+DIAGNOSTICS = REPOSITORY / "docs" / "reports" / "diagnostics"
 
 
 def run_script(name: str, *arguments: str, folder: Path) -> str:
-    command = [sys.executable, str(BENCHMARKS / name), *arguments]
-    return subprocess.run(command, cwd=folder, capture_output=True, text=True, check=True, timeout=600).stdout
+    """Run a release benchmark, or a diagnostic (which reads the benchmarks' helpers from ``PYTHONPATH``)."""
+    script = BENCHMARKS / name if (BENCHMARKS / name).exists() else DIAGNOSTICS / name
+    environment = {**os.environ, "PYTHONPATH": str(BENCHMARKS)}
+    command = [sys.executable, str(script), *arguments]
+    return subprocess.run(
+        command, cwd=folder, env=environment, capture_output=True, text=True, check=True, timeout=600
+    ).stdout
 
 
 def read_results(path: Path) -> list[dict]:

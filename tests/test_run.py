@@ -11,7 +11,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from sb3_dfp import DFP, MeasurementWrapper
-from sb3_dfp.common.utils import masked_mse_loss
+from sb3_dfp.common.utils import masked_mse_loss, objective_statistics
 from sb3_dfp.envs.corridor import TwoGoalCorridor, corridor_measurements
 
 
@@ -28,6 +28,32 @@ def test_step_learning_rate_is_logged_and_decays(model_class, tmp_path):
     assert learning_rates.iloc[-1] == pytest.approx(2e-4)
     assert learning_rates.is_monotonic_decreasing
     assert log["rollout/exploration_rate"].dropna().is_monotonic_decreasing
+
+
+def test_objective_statistics_tell_a_signal_from_none():
+    goal = th.tensor([[1.0, 0.0]])
+    coefficients = th.tensor([0.0, 1.0])  # only the later offset counts
+    # (batch 1, 3 actions, 2 offsets, 2 measurements): the actions' objectives are -2, 1 and 4 at the later offset
+    predictions = th.zeros(1, 3, 2, 2)
+    predictions[0, :, 1, 0] = th.tensor([-2.0, 1.0, 4.0])
+    predictions[0, :, 0, 0] = 100.0  # weighed 0
+    predictions[0, :, 1, 1] = 100.0  # goal weight 0
+    statistics = objective_statistics(predictions, goal, coefficients)
+    assert statistics == {"objective_spread": pytest.approx(6.0), "objective_size": pytest.approx(7.0 / 3)}
+    # Every action predicted alike: a large objective, no spread
+    statistics = objective_statistics(th.full((4, 3, 2, 2), 5.0), goal.expand(4, 2), coefficients)
+    assert statistics == {"objective_spread": 0.0, "objective_size": pytest.approx(5.0)}
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_objective_statistics_are_logged(model_class, tmp_path):
+    model = small_model(model_class, train_freq=1)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(400, log_interval=1)
+    log = pd.read_csv(tmp_path / "progress.csv")
+    spread, size = log["train/objective_spread"].dropna(), log["train/objective_size"].dropna()
+    assert len(spread) > 0 and len(spread) == len(size)
+    assert (spread >= 0).all() and (size > 0).all()
 
 
 @pytest.mark.parametrize("model_class", MODEL_LIST)

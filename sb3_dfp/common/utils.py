@@ -38,14 +38,17 @@ def masked_mse_loss(taken: th.Tensor, scaled_targets: th.Tensor, mask: th.Tensor
     return (squared_errors.sum(dim=(0, -2, -1)) / counts).sum()
 
 
-def objective_spread(predictions: th.Tensor, goal: th.Tensor, temporal_coefficients: th.Tensor) -> float:
+def objective_statistics(predictions: th.Tensor, goal: th.Tensor, temporal_coefficients: th.Tensor) -> dict[str, float]:
     """
-    How far apart the actions' goal objectives are predicted, on average over a batch (scaled units): near
-    0, the measurements show the actions no difference within the horizon, and the greedy policy has no signal.
+    How far apart the actions' goal objectives are predicted (``objective_spread``), beside how large
+    the objective is (``objective_size``), averaged over a batch in scaled units. A spread near 0
+    next to the size means that the measurements show the actions no difference within the horizon:
+    the greedy policy has no signal.
 
     :param predictions: (batch, n_actions, n_future_steps, n_measurements)
     :param goal: (batch, n_measurements)
     :param temporal_coefficients: (n_future_steps,)
     """
     objective = goal_objective(predictions, goal, temporal_coefficients)
-    return (objective.amax(dim=1) - objective.amin(dim=1)).mean().item()
+    spread = (objective.amax(dim=1) - objective.amin(dim=1)).mean().item()
+    return {"objective_spread": spread, "objective_size": objective.abs().mean().item()}

@@ -29,7 +29,7 @@ from sb3_dfp.common.parameters import (
 )
 from sb3_dfp.common.policies import BaseDFPPolicy
 from sb3_dfp.common.save_util import check_load_arguments
-from sb3_dfp.common.utils import masked_mse_loss, objective_spread, refuse_owned_kwargs
+from sb3_dfp.common.utils import masked_mse_loss, objective_statistics, refuse_owned_kwargs
 from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward
 from sb3_dfp.dfp.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
@@ -424,9 +424,9 @@ class DFP(OffPolicyAlgorithm):
         return loss, self._statistics(predictions, replay_data) if with_statistics else {}
 
     def _statistics(self, predictions: th.Tensor, replay_data: MultiHorizonReplayBufferSamples) -> dict[str, float]:
-        """What ``train()`` logs of a batch: the actions' objective spread (near 0: no signal within the horizon)."""
+        """What ``train()`` logs of a batch: the actions' objective spread beside the objective's size."""
         goal = replay_data.observations[GOAL_KEY].float()
-        return {"objective_spread": objective_spread(predictions.detach(), goal, self.policy.temporal_coefficients)}
+        return objective_statistics(predictions.detach(), goal, self.policy.temporal_coefficients)
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         # Switch to train mode (this affects batch norm / dropout)

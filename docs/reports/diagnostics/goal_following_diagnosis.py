@@ -14,7 +14,8 @@ For each setting of the measurement inputs and each seed, one model is trained a
   the best other action. The counter says nothing about the future change, yet where the network
   reads it at full size, a count that early training rarely reached flips the action to a self-loop.
 
-    python benchmarks/goal_following_diagnosis.py --seeds 0 1 --out docs/results/goal_following_diagnosis.jsonl
+    PYTHONPATH=benchmarks python docs/reports/diagnostics/goal_following_diagnosis.py \\
+        --seeds 0 1 --out docs/results/goal_following_diagnosis.jsonl
 
 ``--hyperparams "{temporal_coefficients: uniform}"`` changes DFP's settings (the temporal
 coefficients: docs/dfp.md, "A one-step delay the objective cannot see").

@@ -8,7 +8,7 @@ calls. Their ratio is the fraction of the arithmetic limit the step achieves.
 Networks: the thesis' (DFP's defaults) and the shipped MountainCar entry's, on MountainCar-v0;
 EnsembleDFP(5) with the thesis' network.
 
-    python benchmarks/update_efficiency.py --steps 300
+    PYTHONPATH=benchmarks python docs/reports/diagnostics/update_efficiency.py --steps 300
 """
 
 import argparse

@@ -12,8 +12,9 @@ gradient steps (collection alone) is timed too. One torch thread in this process
 The configurations run alternately, ``--repeats`` rounds each, so that they share the machine's
 load; the medians are reported, and their ratio to one env:
 
-    python benchmarks/vec_env_scaling.py --steps 8000 --repeats 2
-    python benchmarks/vec_env_scaling.py --env VizdoomDFP-HealthGathering-v1 --algo dfp dqn \
+    PYTHONPATH=benchmarks python docs/reports/diagnostics/vec_env_scaling.py --steps 8000 --repeats 2
+    PYTHONPATH=benchmarks python docs/reports/diagnostics/vec_env_scaling.py \
+        --env VizdoomDFP-HealthGathering-v1 --algo dfp dqn \
         --n-envs 1 2 4 --vec-env SubprocVecEnv --steps 3000
 """
 

@@ -23,7 +23,8 @@ One JSON line per model and cell (and per model for the rollouts), and a picture
 per model, the score of each action along the corridor (its disagreement part dashed), and the
 blue disagreement of "forward" per cell and offset::
 
-    python benchmarks/ensemble_exploration.py benchmark_logs/large/ensemble_dfp/seed_0/checkpoints/*.zip \\
+    PYTHONPATH=benchmarks python docs/reports/diagnostics/ensemble_exploration.py \\
+        benchmark_logs/large/ensemble_dfp/seed_0/checkpoints/*.zip \\
         --plot docs/images/ensemble_corridor.png --out docs/results/ensemble_corridor.jsonl
 """
 

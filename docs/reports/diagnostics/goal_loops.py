@@ -5,7 +5,8 @@ last goal and what the agent does after it. A tail of more than 20 steps with no
 the actions and the few (cell, heading) states it repeats tell a greedy self-loop (turning on the
 spot, or left and right in turn) from a slow walk::
 
-    python benchmarks/goal_loops.py benchmark_logs/medium/ensemble_dfp/seed_4/model.zip --goal 1 -1
+    PYTHONPATH=benchmarks python docs/reports/diagnostics/goal_loops.py \\
+        benchmark_logs/medium/ensemble_dfp/seed_4/model.zip --goal 1 -1
 
 ``--epsilon 0.05`` takes a random action with that probability instead of the greedy one (as DQN's
 Atari evaluations do), which breaks a loop between near-tied actions: how much of a weak goal is

@@ -14,7 +14,8 @@ breaks loops) do not foresee. Also counts the steps spent without progress: in a
 direction visited before in the same episode since the last goal (turning back and forth,
 walking into a wall).
 
-    python benchmarks/prediction_errors.py benchmark_logs/medium/dfp/seed_4/model.zip --goals "[[1, 0], [0.97, 0.26]]"
+    PYTHONPATH=benchmarks python docs/reports/diagnostics/prediction_errors.py \\
+        benchmark_logs/medium/dfp/seed_4/model.zip --goals "[[1, 0], [0.97, 0.26]]"
 """
 
 import argparse

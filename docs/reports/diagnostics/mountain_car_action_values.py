@@ -14,7 +14,8 @@ not the truly best one and what that costs (regret), and the greedy episodes' le
 errors of the actions not chosen are larger than the true gaps, the argmax is decided by the
 errors. Steps whose offsets reach past the 200-step time limit are left out.
 
-    python benchmarks/mountain_car_action_values.py benchmark_logs/dfp/seed_10/model.zip --episodes 5
+    PYTHONPATH=benchmarks python docs/reports/diagnostics/mountain_car_action_values.py \\
+        benchmark_logs/dfp/seed_10/model.zip --episodes 5
 """
 
 import argparse

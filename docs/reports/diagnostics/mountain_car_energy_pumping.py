@@ -4,7 +4,7 @@ What pure energy pumping scores on MountainCar-v0: the car always pushes in the 
 energy's short-term changes does. Mean and spread of the episode return over ``--episodes`` starts,
 with one action per env step and with DFP's entry's action repeat.
 
-    python benchmarks/mountain_car_energy_pumping.py --episodes 200
+    PYTHONPATH=benchmarks python docs/reports/diagnostics/mountain_car_energy_pumping.py --episodes 200
 """
 
 import argparse

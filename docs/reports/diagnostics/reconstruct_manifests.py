@@ -8,8 +8,8 @@ the commit that recorded them, which may also change the entry), the overrides t
 and ``"reconstructed_from_git": true``. An existing manifest is left alone. Run once, from the
 repository's root::
 
-    python benchmarks/reconstruct_manifests.py            # writes the missing manifests
-    python benchmarks/reconstruct_manifests.py --check    # lists what it would write
+    PYTHONPATH=benchmarks python docs/reports/diagnostics/reconstruct_manifests.py            # writes the missing manifests
+    PYTHONPATH=benchmarks python docs/reports/diagnostics/reconstruct_manifests.py --check    # lists what it would write
 """
 
 import argparse
