@@ -23,7 +23,7 @@ from sb3_dfp.zoo import ALGORITHMS, hyperparams_path
 
 REPOSITORY = Path(__file__).resolve().parent.parent
 # The paths whose uncommitted changes would make a result differ from its commit's
-RESULT_PATHS = ("sb3_dfp", "benchmarks", "hyperparams")
+RESULT_PATHS = ("sb3_dfp", "benchmarks", "hyperparams", "docs/reports/diagnostics")
 
 # Zoo entries that are not constructor arguments
 NOT_KWARGS = {"n_timesteps", "env_wrapper", "env_kwargs", "n_envs", "normalize", "frame_stack", "callback"}
@@ -95,7 +95,13 @@ def make_model(algo: str, entry: dict[str, Any], env: VecEnv, seed: int) -> Base
 
 
 def report(result: dict[str, Any], out: Path | None) -> None:
-    """Print ``result`` as a JSON line, and append it to ``out`` when given."""
+    """
+    Print ``result`` as a JSON line, and append it to ``out`` when given. A line that trained no
+    model of its own (an analysis of saved models or logs) and has no manifest gets one here: the
+    code, the command, its seed, the date and the machine.
+    """
+    if "manifest" not in result:
+        result = {**result, "manifest": manifest([result["seed"]] if "seed" in result else [], {})}
     line = json.dumps(result)
     print(line, flush=True)
     if out is not None:

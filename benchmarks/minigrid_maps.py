@@ -24,7 +24,17 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from benchmark_utils import add_run_arguments, goal_test_env, load_entry, make_env, make_model, recorded_overrides, report
+from benchmark_utils import (
+    add_run_arguments,
+    goal_test_env,
+    load_entry,
+    make_env,
+    make_model,
+    manifest,
+    recorded_overrides,
+    report,
+    resolved_hyperparameters,
+)
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -125,6 +135,7 @@ def run(map_name: str, algo: str, seed: int, args: argparse.Namespace) -> dict[s
             trained = type(model).load(log_path / "model")
             trained.policy.averaged_network = None
             result["test_goals_trained_weights"] = test_goals(trained, entry, env_id, TEST_GOALS[map_name], args.eval_episodes)
+    result["manifest"] = manifest([seed], resolved_hyperparameters(model), env=env_id, zoo_entry=entry, steps=steps)
     return result
 
 

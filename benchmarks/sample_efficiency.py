@@ -32,9 +32,11 @@ from benchmark_utils import (
     load_entry,
     make_env,
     make_model,
+    manifest,
     monitored_env_steps,
     recorded_overrides,
     report,
+    resolved_hyperparameters,
 )
 from stable_baselines3.common.callbacks import EvalCallback
 
@@ -114,6 +116,7 @@ def steps_to_solve(algo: str, seed: int, args: argparse.Namespace) -> dict[str, 
         "stayed_solved": stayed_solved(results),
         "budget": int(budget),
         **recorded_overrides(args),
+        "manifest": manifest([seed], resolved_hyperparameters(model), env=ENV_ID, zoo_entry=entry, budget=int(budget)),
     }
 
 

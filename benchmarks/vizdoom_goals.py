@@ -15,7 +15,16 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, recorded_overrides, report
+from benchmark_utils import (
+    add_run_arguments,
+    load_entry,
+    make_env,
+    make_model,
+    manifest,
+    recorded_overrides,
+    report,
+    resolved_hyperparameters,
+)
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_dfp import set_goal
@@ -59,6 +68,7 @@ def run(seed: int, args: argparse.Namespace) -> dict[str, Any]:
             name: round(float(value), 2) for name, value in zip(MEASUREMENTS, finals.mean(axis=0), strict=True)
         }
         result[str(goal)]["episode_length"] = round(float(np.mean(lengths)), 1)
+    result["manifest"] = manifest([seed], resolved_hyperparameters(model), env=ENV_ID, zoo_entry=entry, steps=budget)
     return result
 
 

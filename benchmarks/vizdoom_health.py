@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, report
+from benchmark_utils import add_run_arguments, load_entry, make_env, make_model, manifest, report, resolved_hyperparameters
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
@@ -146,6 +146,8 @@ def run(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     }
     if curve is not None:
         result["evaluations"] = curve.evaluations
+    hyperparameters = {} if isinstance(agent, RandomAgent) else resolved_hyperparameters(agent)
+    result["manifest"] = manifest([seed], hyperparameters, env=env_id, steps=result["steps"])
     return result
 
 

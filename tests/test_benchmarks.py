@@ -37,9 +37,7 @@ def run_script(name: str, *arguments: str, folder: Path) -> str:
     script = BENCHMARKS / name if (BENCHMARKS / name).exists() else DIAGNOSTICS / name
     environment = {**os.environ, "PYTHONPATH": str(BENCHMARKS)}
     command = [sys.executable, str(script), *arguments]
-    return subprocess.run(
-        command, cwd=folder, env=environment, capture_output=True, text=True, check=True, timeout=600
-    ).stdout
+    return subprocess.run(command, cwd=folder, env=environment, capture_output=True, text=True, check=True, timeout=600).stdout
 
 
 def read_results(path: Path) -> list[dict]:
@@ -134,6 +132,12 @@ def test_sample_efficiency_and_learning_curves(tmp_path):
     assert env_steps[-1] == dfp_steps and np.all(np.abs(env_steps - [2000, 4000, 6000]) <= 100)
 
     assert all(result["training_seconds"] > 0 and result["evaluation_seconds"] > 0 for result in results)
+    # Each line says what ran: the code, the command, the seed and the resolved hyperparameters
+    dfp_manifest, dqn_manifest = (result["manifest"] for result in results)
+    assert len(dfp_manifest["commit"]) == 40 and "sample_efficiency.py" in dfp_manifest["command"]
+    assert dfp_manifest["seeds"] == [0] and dfp_manifest["hyperparameters"]["learning_starts"] == 500
+    assert dfp_manifest["hyperparameters"]["future_steps"] == [1, 2, 4, 8, 16, 32]
+    assert dqn_manifest["hyperparameters"]["policy"] == "DQNPolicy"
 
     table = run_script("plot_learning_curves.py", "--out", "curves.png", folder=tmp_path)
     assert "| DFP | 0/1 | not solved | - (-200.0) |" in table
@@ -162,6 +166,8 @@ def test_minigrid_benchmark_reports_goals_per_colour(tmp_path):
         folder=tmp_path,
     )  # fmt: skip
     *rows, first_rollout, last_rollout = read_results(tmp_path / "corridor.jsonl")
+    # An analysis of saved models gets the code's manifest from report()
+    assert all("ensemble_exploration.py" in row["manifest"]["command"] for row in [*rows, last_rollout])
     assert [row["step"] for row in rows] == [300] * 13 + [600] * 13
     assert (first_rollout["step"], last_rollout["step"]) == (300, 600) and 0.0 <= last_rollout["turn_share"] <= 1.0
     assert 1 <= last_rollout["farthest_x"][0] <= 17
@@ -233,6 +239,10 @@ def test_goal_following_diagnosis(tmp_path):
     sweep = default["next to blue, goal [0, 1], blue counts 0..15"]
     assert len(sweep["greedy_action"]) == len(sweep["margin_of_right"]) == 16
     assert len(default["actions [0.0, 1.0]"]) == 60
+    assert (
+        full_size["manifest"]["hyperparameters"]["measurement_input_scales"]
+        != default["manifest"]["hyperparameters"]["measurement_input_scales"]
+    )
 
 
 @pytest.mark.slow

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from benchmark_utils import add_run_arguments, report
+from benchmark_utils import add_run_arguments, manifest, report, resolved_hyperparameters
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_dfp import DFP, MeasurementWrapper
@@ -89,6 +89,8 @@ def run(setting: str, seed: int, steps: int, overrides: dict[str, Any]) -> dict[
             result[f"actions {goal}"] = actions
             result[f"last goal step {goal}"] = last_goal_step
     result["next to blue, goal [0, 1], blue counts 0..15"] = counter_sweep(model)
+    corridor = "sb3_dfp.envs.corridor.TwoGoalCorridor, goal_space pos-neg"
+    result["manifest"] = manifest([seed], resolved_hyperparameters(model), env=corridor)
     return result
 
 
