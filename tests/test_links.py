@@ -1,9 +1,14 @@
-"""Every internal link of the README and the documentation leads to a file (and a heading) that exists."""
+"""
+Every internal link of the README and the documentation leads to a file (and a heading) that
+exists, and the package's version is the CHANGELOG's latest release.
+"""
 
 import re
 from pathlib import Path
 
 import pytest
+
+import sb3_dfp
 
 ROOT = Path(__file__).parent.parent
 PAGES = [
@@ -46,3 +51,8 @@ def test_internal_links_resolve(page):
         elif anchor and target.suffix == ".md" and anchor not in heading_anchors(target):
             broken.append(link)
     assert not broken, f"{page.relative_to(ROOT)} links to what does not exist: {broken}"
+
+
+def test_the_package_version_is_the_changelogs_latest_release():
+    latest = re.search(r"^## (\S+)", (ROOT / "CHANGELOG.md").read_text(), re.M)
+    assert latest is not None and sb3_dfp.__version__ == latest.group(1)
