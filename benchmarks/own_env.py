@@ -267,6 +267,8 @@ def run(setup: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     start = time.perf_counter()
     model.learn(timesteps, callback=spreads)
     training_seconds = time.perf_counter() - start
+    if args.save_folder is not None:
+        model.save(args.save_folder / f"{setup}_repeat_{action_repeat}_seed_{seed}")  # for more test goals later
     env_steps = monitored_env_steps(model.get_env())
     goals: dict[str, list[float] | None] = args.goals if setup == "dfp-example" else {"default": None}
     start = time.perf_counter()
@@ -416,6 +418,7 @@ def main() -> None:
         help='YAML mapping over the setup\'s settings: "{learning_rate: 3e-4}"',
     )
     parser.add_argument("--out", type=Path, default=None, help="JSON lines file to append the results to")
+    parser.add_argument("--save-folder", type=Path, default=None, help="save each final model there")
     parser.add_argument(
         "--plot", type=Path, default=None, help="draw the example's goals of --seeds from this results file instead"
     )
