@@ -296,6 +296,23 @@ def run(setup: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     return result
 
 
+def test_saved(path: Path, args: argparse.Namespace) -> dict[str, Any]:
+    """Test a saved ``dfp-example`` model (``--save-folder``) with every goal of ``--goals``, without training."""
+    model = DFP.load(path)
+    evaluations = {
+        name: evaluate(model, "dfp-example", goal, args.eval_episodes, args.action_repeat) for name, goal in args.goals.items()
+    }
+    details = dict(
+        setup="dfp-example",
+        model=str(path),
+        action_repeat=args.action_repeat,
+        evaluation=f"final policy, greedy, {args.eval_episodes} episodes from reset(seed={EVALUATION_SEED} + i)",
+    )
+    result = {"setup": "dfp-example", "seed": model.seed, "model": str(path), "evaluations": evaluations}
+    result["manifest"] = manifest([model.seed], resolved_hyperparameters(model), **details)
+    return result
+
+
 def read_results(path: Path) -> list[dict[str, Any]]:
     """The result lines of a JSON lines file."""
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
@@ -420,6 +437,9 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=None, help="JSON lines file to append the results to")
     parser.add_argument("--save-folder", type=Path, default=None, help="save each final model there")
     parser.add_argument(
+        "--test-saved", type=Path, nargs="+", default=None, help="test these saved example models with --goals instead"
+    )
+    parser.add_argument(
         "--plot", type=Path, default=None, help="draw the example's goals of --seeds from this results file instead"
     )
     parser.add_argument("--picture", type=Path, default=Path("own_env_acrobot_goals.png"), help="where --plot draws")
@@ -435,6 +455,10 @@ def main() -> None:
         print(tables(read_results(args.table), args.seeds))
         return
     th.set_num_threads(1)
+    for path in args.test_saved or []:
+        report(test_saved(path, args), args.out)
+    if args.test_saved:
+        return
     for setup in args.setup:
         for seed in args.seeds:
             report(run(setup, seed, args), args.out)
