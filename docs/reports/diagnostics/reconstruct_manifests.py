@@ -47,6 +47,33 @@ GOAL_2 = (
     "{sb3_dfp.envs.MountainCarEnergyMeasurements: {goal: [0.0, 0.0, 1.0, 2.0]}}]"
 )
 
+# EnsembleDFP's entries and commands
+ENSEMBLE_MOUNTAIN_CAR = [(ENSEMBLE, "MountainCar-v0")]
+ENSEMBLE_MEDIUM = [(ENSEMBLE, "MiniGridDFP-Medium-v0")]
+ENSEMBLE_LARGE = [(ENSEMBLE, "MiniGridDFP-Large-v0")]
+DFP_LARGE = [(DFP, "MiniGridDFP-Large-v0")]
+ENSEMBLE_SAMPLE = f"{SAMPLE} --algo ensemble_dfp"
+ENSEMBLE_ZOO = (
+    "python -m rl_zoo3.train --algo ensemble_dfp --env MountainCar-v0 --num-threads 1 --seed N --eval-freq 1250 "
+    "--eval-episodes 100"
+)
+ENSEMBLE_MEDIUM_RUN = f"{MEDIUM_RUN} --algo ensemble_dfp"
+ENSEMBLE_LARGE_RUN = "python benchmarks/minigrid_maps.py large --algo ensemble_dfp"
+GOAL_LOOPS = "PYTHONPATH=benchmarks python docs/reports/diagnostics/goal_loops.py"
+CORRIDOR = "PYTHONPATH=benchmarks python docs/reports/diagnostics/ensemble_exploration.py"
+# DFP's MountainCar entry as the zoo's overrides (the report's $DFP_ENTRY)
+DFP_ENTRY = (
+    "env_wrapper:[{'gymnasium.wrappers.RepeatAction':{'num_repeats':4}},"
+    "{'sb3_dfp.envs.MountainCarEnergyMeasurements':{'goal':[0.0,0.0,1.0,4.0]}}] n_timesteps:20000 gradient_steps:16 "
+    "learning_starts:250 exploration_fraction:0.1505 lr_decay_fraction:0.25"
+)
+# DFP's action-repeat schedules of the time, beside REPEAT or GOAL_2
+REPEAT_SCHEDULES = (
+    "n_timesteps: 20000, gradient_steps: 16, learning_starts: 250, exploration_fraction: 0.1505, lr_decay_fraction: 0.25"
+)
+RULE_MEDIUM = "(the decision rule, written before the runs of ensemble_medium_map_goal_following.md)"
+RULE_LARGE = "(the decision rule, written before the runs of ensemble_large_map_exploration.md)"
+
 # file: (report, hyperparameter entries, commands as the report gives them, curves or logs, notes)
 FILES: dict[str, tuple[str, list[tuple[str, str]], list[str], str | None, str | None]] = {
     # MountainCar
@@ -595,6 +622,361 @@ FILES: dict[str, tuple[str, list[tuple[str, str]], list[str], str | None, str | 
         ["python benchmarks/vec_env_scaling.py --steps 6000 --repeats 2"],
         None,
         None,
+    ),
+    # EnsembleDFP: MountainCar
+    "mountain_car_ensemble_zoo_dfp_entry.jsonl": (
+        "ensemble_mountain_car.md",
+        ENSEMBLE_MOUNTAIN_CAR + MOUNTAIN_CAR,
+        [
+            f'DFP_ENTRY="{DFP_ENTRY}"',
+            f"{ENSEMBLE_ZOO} --log-folder docs/results/mountain_car_ensemble_zoo/seed_N --hyperparams $DFP_ENTRY  "
+            "(seeds 69 and 70)",
+            "python benchmarks/zoo_runs.py docs/results/mountain_car_ensemble_zoo/dfp_entry/seed_* --algo ensemble_dfp "
+            "--action-repeat 4 --out docs/results/mountain_car_ensemble_zoo_dfp_entry.jsonl",
+        ],
+        "docs/results/mountain_car_ensemble_zoo/dfp_entry/",
+        "DFP's entry as the zoo's overrides, every episode exploring by uncertainty (the thesis); stopped after two "
+        "seeds by the rule; the folders were moved from mountain_car_ensemble_zoo/seed_N to .../dfp_entry/seed_N; the "
+        "report gives the read-back for goal_directed only ('the same read-back for each folder')",
+    ),
+    "mountain_car_ensemble_zoo_goal_directed.jsonl": (
+        "ensemble_mountain_car.md",
+        ENSEMBLE_MOUNTAIN_CAR + MOUNTAIN_CAR,
+        [
+            f'DFP_ENTRY="{DFP_ENTRY}"',
+            f"{ENSEMBLE_ZOO} --log-folder docs/results/mountain_car_ensemble_zoo/goal_directed/seed_N "
+            "--hyperparams $DFP_ENTRY goal_directed_episodes:0.5  (seeds 69-72)",
+            "python benchmarks/zoo_runs.py docs/results/mountain_car_ensemble_zoo/goal_directed/seed_* --algo ensemble_dfp "
+            "--action-repeat 4 --out docs/results/mountain_car_ensemble_zoo_goal_directed.jsonl",
+        ],
+        "docs/results/mountain_car_ensemble_zoo/goal_directed/",
+        "goal_directed_episodes was renamed goal_directed_probability in 1.0; the setting became the entry",
+    ),
+    "mountain_car_ensemble_zoo_entry.jsonl": (
+        "ensemble_mountain_car.md",
+        ENSEMBLE_MOUNTAIN_CAR,
+        [
+            f"{ENSEMBLE_ZOO} --log-folder docs/results/mountain_car_ensemble_zoo/entry/seed_N  (seeds 73-78)",
+            "python benchmarks/zoo_runs.py docs/results/mountain_car_ensemble_zoo/entry/seed_* --algo ensemble_dfp "
+            "--action-repeat 4 --out docs/results/mountain_car_ensemble_zoo_entry.jsonl",
+        ],
+        "docs/results/mountain_car_ensemble_zoo/entry/",
+        "the entry as written, no overrides; the report gives the read-back for goal_directed only ('the same "
+        "read-back for each folder')",
+    ),
+    "mountain_car_ensemble_final.jsonl": (
+        "ensemble_mountain_car.md",
+        ENSEMBLE_MOUNTAIN_CAR,
+        [
+            f"{ENSEMBLE_SAMPLE} --seeds 15 16 17 18 --log-folder ens_final "
+            "--out docs/results/mountain_car_ensemble_final.jsonl  "
+            "(then --seeds 19, --seeds 10 11 and --seeds 12 13 14 the same way)"
+        ],
+        "docs/results/mountain_car_ensemble_final/",
+        "the 40k entry of the day, no override (today's entry needs the report's ENTRY_40K); curves of seeds 10-14 and "
+        "19 only",
+    ),
+    "mountain_car_ensemble_action_repeat.jsonl": (
+        "ensemble_mountain_car.md",
+        ENSEMBLE_MOUNTAIN_CAR,
+        [
+            f'{ENSEMBLE_SAMPLE} --seeds 10 --eval-every 1250 --hyperparams "{{{REPEAT}, {REPEAT_SCHEDULES}}}" '
+            "--log-folder docs/results/mountain_car_ensemble_action_repeat "
+            "--out docs/results/mountain_car_ensemble_action_repeat.jsonl  (and seed 11, side by side)"
+        ],
+        "docs/results/mountain_car_ensemble_action_repeat/",
+        "overrides over the 40k entry of the day (today they also take goal_directed_probability: 0.0); solved_at in "
+        "env steps; the curves moved from .../ensemble_dfp/seed_N",
+    ),
+    "mountain_car_ensemble_return_goal.jsonl": (
+        "ensemble_mountain_car.md",
+        ENSEMBLE_MOUNTAIN_CAR,
+        [
+            f'{ENSEMBLE_SAMPLE} --seeds 36 --eval-every 1250 --hyperparams "{{{GOAL_2}, {REPEAT_SCHEDULES}}}" '
+            "--log-folder docs/results/mountain_car_ensemble_return_goal "
+            "--out docs/results/mountain_car_ensemble_return_goal.jsonl  (and seed 62, side by side)"
+        ],
+        "docs/results/mountain_car_ensemble_return_goal/",
+        "overrides over the 40k entry of the day (today they also take goal_directed_probability: 0.0); decided before "
+        "the runs to change no entry; the curves moved from .../ensemble_dfp/seed_N",
+    ),
+    "mountain_car_ensemble_goal_directed.jsonl": (
+        "ensemble_mountain_car.md",
+        ENSEMBLE_MOUNTAIN_CAR,
+        [
+            f'{ENSEMBLE_SAMPLE} --seeds 16 --hyperparams "{{goal_directed_episodes: 0.5}}" '
+            "--out docs/results/mountain_car_ensemble_goal_directed.jsonl  (and seed 18, side by side)"
+        ],
+        "docs/results/mountain_car_ensemble_goal_directed/",
+        "an override of the 40k entry of the day; goal_directed_episodes was renamed goal_directed_probability in 1.0; "
+        "the curves moved from .../ensemble_dfp/seed_N",
+    ),
+    # EnsembleDFP: the medium map
+    "ensemble_medium.jsonl": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [
+            f'{ENSEMBLE_MEDIUM_RUN} --seeds 0 1 --hyperparams "{{goal_directed_episodes: 0.5}}" '
+            "--out docs/results/ensemble_medium.jsonl",
+            f"{ENSEMBLE_MEDIUM_RUN} --seeds 2 3 4 5 6 7 --out docs/results/ensemble_medium.jsonl",
+        ],
+        None,
+        "seeds 0 and 1 before goal-directed episodes were in the entry; goal_directed_episodes was renamed "
+        "goal_directed_probability in 1.0; today: {uncertainty_exploration_end: 1.0, weight_averaging_tau: 1.0}",
+    ),
+    "ensemble_medium_thesis.jsonl": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [f"{ENSEMBLE_MEDIUM_RUN} --seeds 0 1 --out docs/results/ensemble_medium_thesis.jsonl"],
+        None,
+        "goal_directed_probability 0 was the entry's value of the day (no override); today: {goal_directed_probability: "
+        "0.0, uncertainty_exploration_end: 1.0, weight_averaging_tau: 1.0}",
+    ),
+    "ensemble_medium_sphere.jsonl": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [
+            f'{ENSEMBLE_MEDIUM_RUN} --seeds 0 1 --hyperparams "{{env_kwargs: {{goal_space: pos-neg-sphere}}}}" '
+            "--out docs/results/ensemble_medium_sphere.jsonl"
+        ],
+        None,
+        "stopped after seeds 0 and 1 by its rule (written before the runs, in the report only)",
+    ),
+    "ensemble_medium_goal_directed.jsonl": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [
+            f'{ENSEMBLE_MEDIUM_RUN} --seeds 0 1 2 3 4 --hyperparams "{{goal_directed_episodes: 0.75}}" '
+            "--out docs/results/ensemble_medium_goal_directed.jsonl"
+        ],
+        None,
+        "goal_directed_episodes was renamed goal_directed_probability in 1.0",
+    ),
+    "ensemble_medium_goal_directed_rule.txt": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [RULE_MEDIUM],
+        None,
+        "section 4's rule, written 2026-12-18 ~10:20 UTC",
+    ),
+    "ensemble_medium_rerun.jsonl": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [f"{ENSEMBLE_MEDIUM_RUN} --seeds 0 1 4 7 --out docs/results/ensemble_medium_rerun.jsonl"],
+        None,
+        "the first entry's seeds retrained on 2026-12-18's libraries; they do not give ensemble_medium.jsonl's lines",
+    ),
+    "ensemble_medium_old_commit.jsonl": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [
+            "git worktree add /tmp/f0efac1 f0efac1 && cd /tmp/f0efac1 && PYTHONPATH=. python benchmarks/minigrid_maps.py "
+            "medium --algo ensemble_dfp --seeds 0"
+        ],
+        None,
+        "ran at f0efac1 (the commit that recorded ensemble_medium.jsonl), so its entry is f0efac1's, on 2026-12-18's "
+        "libraries (recorded in the line); the report's command gives no --out",
+    ),
+    "ensemble_medium_weight_averaging.jsonl": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [
+            f'{ENSEMBLE_MEDIUM_RUN} --seeds 0 1 2 3 4 --hyperparams "{{weight_averaging_tau: 0.001}}" '
+            "--out docs/results/ensemble_medium_weight_averaging.jsonl",
+            f"{ENSEMBLE_MEDIUM_RUN} --seeds 5 6 7 8 9 --log-folder benchmark_logs/entry "
+            "--out docs/results/ensemble_medium_weight_averaging.jsonl",
+        ],
+        None,
+        "seeds 5-9 ran the entry as written, after the adoption; each line also holds the same run's trained weights' "
+        "test (test_goals_trained_weights); today: {uncertainty_exploration_end: 1.0}",
+    ),
+    "ensemble_medium_weight_averaging_rule.txt": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [RULE_MEDIUM],
+        None,
+        "section 6's rule, written 2026-12-18",
+    ),
+    "ensemble_medium_averaged_sphere.jsonl": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [
+            f'{ENSEMBLE_MEDIUM_RUN} --seeds 0 1 --hyperparams "{{env_kwargs: {{goal_space: pos-neg-sphere}}}}" '
+            "--log-folder benchmark_logs/sphere --out docs/results/ensemble_medium_averaged_sphere.jsonl"
+        ],
+        None,
+        "stopped after seed 1 by the rule of ensemble_medium_averaged_probes_rule.txt",
+    ),
+    "ensemble_medium_averaged_goal_directed.jsonl": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [
+            f'{ENSEMBLE_MEDIUM_RUN} --seeds 0 1 2 3 4 5 --hyperparams "{{goal_directed_episodes: 0.75}}" '
+            "--log-folder benchmark_logs/goal_directed --out docs/results/ensemble_medium_averaged_goal_directed.jsonl"
+        ],
+        None,
+        "goal_directed_episodes was renamed goal_directed_probability in 1.0; seed 5 ran beside seed 4",
+    ),
+    "ensemble_medium_averaged_probes_rule.txt": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [RULE_MEDIUM],
+        None,
+        "section 7's rule, written 2026-12-18 ~16:20 UTC",
+    ),
+    "ensemble_medium_exploration_end.jsonl": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [
+            f'{ENSEMBLE_MEDIUM_RUN} --seeds N --hyperparams "{{uncertainty_exploration_fraction: 0.8}}" '
+            "--log-folder benchmark_logs/exploration_end --out docs/results/ensemble_medium_exploration_end.jsonl"
+        ],
+        None,
+        "seeds 0-9 in two queues (0 2 4 6 8 and 1 3 5 7 9), one seed per command; uncertainty_exploration_fraction was "
+        "renamed uncertainty_exploration_end in 1.0; the entry as shipped needs no override",
+    ),
+    "ensemble_medium_exploration_end_rule.txt": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [RULE_MEDIUM],
+        None,
+        "section 8's rule, written 2026-12-18 ~18:55 UTC",
+    ),
+    "goal_following_test_epsilon.jsonl": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM + MEDIUM,
+        [
+            f"{MEDIUM_RUN} --algo dfp --seeds N --log-folder benchmark_logs/dfp_entry  (DFP's entry retrained)",
+            f"{GOAL_LOOPS} benchmark_logs/exploration_end/medium/ensemble_dfp/seed_N/model.zip --goal G1 G2 "
+            "--epsilon 0.05 --out docs/results/goal_following_test_epsilon.jsonl",
+            f"{GOAL_LOOPS} benchmark_logs/dfp_entry/medium/dfp/seed_N/model.zip --goal G1 G2 "
+            "--epsilon 0.05 --out docs/results/goal_following_test_epsilon.jsonl",
+        ],
+        None,
+        "each model (seeds 0-9) and goal; the ensemble's models are those of ensemble_medium_exploration_end.jsonl",
+    ),
+    "ensemble_medium_exploration_half.jsonl": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM,
+        [
+            f'{ENSEMBLE_MEDIUM_RUN} --seeds N --hyperparams "{{uncertainty_exploration_fraction: 0.5}}" '
+            "--log-folder benchmark_logs/exploration_half --out docs/results/ensemble_medium_exploration_half.jsonl"
+        ],
+        None,
+        "seeds 0-9 in two queues (0 2 4 6 8 and 1 3 5 7 9), one seed per command; uncertainty_exploration_fraction was "
+        "renamed uncertainty_exploration_end in 1.0: today {uncertainty_exploration_end: 0.5}",
+    ),
+    "ensemble_medium_exploration_half_rule.txt": (
+        "ensemble_medium_map_goal_following.md",
+        ENSEMBLE_MEDIUM + MEDIUM,
+        [RULE_MEDIUM],
+        None,
+        "section 10's rule, written 2026-12-20 ~10:25 UTC; it also fixes the Question's target against DFP's entry",
+    ),
+    # EnsembleDFP: the large map
+    "minigrid_large_input_scale_100.jsonl": (
+        "ensemble_large_map_diagnosis.md",
+        ENSEMBLE_LARGE,
+        [f"{ENSEMBLE_LARGE_RUN} --seeds 0 1 --out docs/results/minigrid_large_input_scale_100.jsonl"],
+        None,
+        "the input scale / 100 was the default of the day (the large entry reads / 5 since); the large entry was the "
+        "thesis' settings at 100k steps",
+    ),
+    "ensemble_corridor.jsonl": (
+        "ensemble_large_map_diagnosis.md",
+        ENSEMBLE_LARGE,
+        [
+            f"{ENSEMBLE_LARGE_RUN} --seeds 0 --checkpoint-every 5000 --log-folder /tmp/runs/diag",
+            f"{CORRIDOR} /tmp/runs/diag/large/ensemble_dfp/seed_0/checkpoints/*.zip --rollouts 10 "
+            "--plot docs/images/ensemble_corridor.png --out docs/results/ensemble_corridor.jsonl",
+        ],
+        None,
+        "the large entry of the day: the thesis' settings at 100k steps (today: --steps 100000 and the report's THESIS "
+        "override); the checkpoints were under /tmp/runs/diag, outside the repository",
+    ),
+    "ensemble_probes.jsonl": (
+        "ensemble_large_map_diagnosis.md",
+        ENSEMBLE_LARGE,
+        [
+            f"{ENSEMBLE_LARGE_RUN} --seeds 0 --checkpoint-every 5000 --log-folder /tmp/runs/probeA "
+            '--hyperparams "{exploration_score: disagreement}" --out docs/results/ensemble_probes.jsonl',
+            f"{ENSEMBLE_LARGE_RUN} --seeds 0 1 --hyperparams "
+            '"{exploration_initial_eps: 0.0, exploration_final_eps: 0.0, buffer_size: 100000, goal_directed_episodes: 0.5}" '
+            "--out docs/results/ensemble_probes.jsonl",
+        ],
+        None,
+        "the other probes are the same command with the overrides each line's hyperparams records; exploration_score: "
+        "disagreement and bootstrap: true were removed in 1.0 (72d7e67; run at its parent b0c4ecb); "
+        "goal_directed_episodes was renamed goal_directed_probability in 1.0",
+    ),
+    "ensemble_corridor_no_epsilon.jsonl": (
+        "ensemble_large_map_diagnosis.md",
+        ENSEMBLE_LARGE,
+        [
+            f"{CORRIDOR} /tmp/runs/probeC/large/ensemble_dfp/seed_0/checkpoints/*.zip "
+            "--out docs/results/ensemble_corridor_no_epsilon.jsonl"
+        ],
+        None,
+        "probe C's checkpoints (ensemble_probes.jsonl: epsilon 0, with --checkpoint-every 5000); the command is "
+        "reconstructed from the models' paths in the file",
+    ),
+    "ensemble_rollouts_disagreement.jsonl": (
+        "ensemble_large_map_diagnosis.md",
+        ENSEMBLE_LARGE,
+        [
+            f"{CORRIDOR} /tmp/runs/probeA/large/ensemble_dfp/seed_0/checkpoints/model_100000_steps.zip --rollouts 10 "
+            "--out docs/results/ensemble_rollouts_disagreement.jsonl"
+        ],
+        None,
+        "the rule alone on probe A's and B's final models (the rollout lines only), reconstructed from the models' "
+        "paths; exploration_score: disagreement and bootstrap: true were removed in 1.0 (72d7e67)",
+    ),
+    "minigrid_large_exploration_200k.jsonl": (
+        "ensemble_large_map_exploration.md",
+        ENSEMBLE_LARGE,
+        [f"{ENSEMBLE_LARGE_RUN} --seeds 1 5 --steps 200000 --out docs/results/minigrid_large_exploration_200k.jsonl"],
+        None,
+        'J, the entry of the day (uniform replay): on today\'s entry add --hyperparams "{event_replay_fraction: 0.0}"',
+    ),
+    "minigrid_large_bootstrapped_targets.jsonl": (
+        "ensemble_large_map_exploration.md",
+        DFP_LARGE,
+        [
+            f"{LARGE_RUN} --seeds 2 3 --out docs/results/minigrid_large_bootstrapped_targets.jsonl "
+            '--hyperparams "{exploration_duration: 30, bootstrapped_target_weight: 1.0}"'
+        ],
+        None,
+        "bootstrapped_target_weight was removed in 1.0 (72d7e67; run at its parent b0c4ecb); exploration_duration was "
+        "renamed exploration_max_duration in 1.0",
+    ),
+    "minigrid_large_event_replay_rule.txt": (
+        "ensemble_large_map_exploration.md",
+        LARGE,
+        [RULE_LARGE],
+        None,
+        "section 3's rule, written 2026-12-17 ~18:10 UTC, with additions at 18:18 and 19:45 UTC before those runs",
+    ),
+    "minigrid_large_200k_rule.txt": (
+        "ensemble_large_map_exploration.md",
+        LARGE,
+        [RULE_LARGE],
+        None,
+        "section 4's rule, written 2026-12-17 ~20:55 UTC, with an addition at ~22:00 UTC before those runs",
+    ),
+    # EnsembleDFP: throughput
+    "throughput_after_hardening.txt": (
+        "ensemble_throughput.md",
+        MOUNTAIN_CAR,
+        [THROUGHPUT],
+        None,
+        "after the hardening changes (issue 14), the machine otherwise idle",
+    ),
+    "update_efficiency.txt": (
+        "ensemble_throughput.md",
+        MOUNTAIN_CAR,
+        ["PYTHONPATH=benchmarks python docs/reports/diagnostics/update_efficiency.py --steps 300"],
+        None,
+        "the file's first line gives python benchmarks/update_efficiency.py, the script's path then",
     ),
 }
 
