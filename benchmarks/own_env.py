@@ -1,16 +1,17 @@
 """
 DFP on an env the package does not ship, gymnasium's Acrobot-v1: the worked example of the guide
-page "DFP on your own env" (docs/guide/own_env.md, report docs/reports/own_env_acrobot.md).
+page "DFP on your own env" (docs/guide/own_env.md; reports docs/reports/own_env_acrobot.md and
+own_env_acrobot_action_repeat.md).
 
-Three setups, trained on the given seeds for the same budget in *env steps* (an action repeat of 4
-gives DFP a quarter as many actions), then the FINAL policy is evaluated greedily:
+Three setups, trained on the given seeds for the same budget in *env steps* (``--action-repeat n``
+gives the example n times fewer actions), then the FINAL policy is evaluated greedily:
 
 - ``dfp-defaults``: DFP with every default on the plain env (its cumulative reward is the one
   measurement, goal [1], an action every env step), the baseline that never sees the goal;
 - ``dfp-example``: the worked example: measurements [tip height, mechanical energy, return]
-  (:class:`AcrobotMeasure`), an action every 4 env steps (``gymnasium.wrappers.RepeatAction``),
-  a goal drawn per episode in [-1, 1]^3, the scales and settings of ``EXAMPLE_HYPERPARAMETERS``;
-  the same model is tested with every goal of ``--goals``;
+  (:class:`AcrobotMeasure`), an action every env step (``--action-repeat`` wraps the env in
+  ``gymnasium.wrappers.RepeatAction``), a goal drawn per episode in [-1, 1]^3, the scales and
+  settings of ``EXAMPLE_HYPERPARAMETERS``; the same model is tested with every goal of ``--goals``;
 - ``dqn``: the RL Zoo's DQN entry for Acrobot-v1 (rl_zoo3's hyperparams/dqn.yml), budget replaced.
 
 Each run appends a JSON line to ``--out`` with the manifest (commit, resolved hyperparameters,
@@ -52,7 +53,7 @@ from sb3_dfp.common.utils import objective_statistics
 ENV_ID = "Acrobot-v1"
 SETUPS = ("dfp-defaults", "dfp-example", "dqn")
 BUDGET = 50_000  # env steps, for every setup (the default of --budget)
-ACTION_REPEAT = 4  # the example's
+ACTION_REPEAT = 1  # the example's: an action every env step (docs/reports/own_env_acrobot_action_repeat.md)
 EVALUATION_SEED = 10_000  # episode i of every evaluation starts from reset(seed=EVALUATION_SEED + i)
 TRACED_EPISODES = 3  # the first episodes' tip heights go to the results, for the picture
 
@@ -96,9 +97,10 @@ class AcrobotMeasure(Measure):
         return np.array([height, energy, self.episode_return], dtype=np.float32)
 
 
-# The worked example's settings, chosen on seeds 0-2 (docs/reports/own_env_acrobot.md); 12,500 actions
+# The worked example's settings, chosen on seeds 0-2 (docs/reports/own_env_acrobot.md, then
+# own_env_acrobot_action_repeat.md: an action every env step, learning from 1,000); 50,000 actions
 EXAMPLE_HYPERPARAMETERS: dict[str, Any] = dict(
-    # The targets' scales: changes over 32 actions of about +-2 (height), +-10 J (energy), -128 (return)
+    # The targets' scales, which trade the energy's J against the return's env steps whatever the repeat
     measurement_scales=[1.0, 5.0, 50.0],
     # The levels the network reads: height in [-2, 2], energy in [-20, 20] J, return down to -500
     measurement_input_scales=[1.0, 10.0, 100.0],
@@ -107,7 +109,7 @@ EXAMPLE_HYPERPARAMETERS: dict[str, Any] = dict(
     buffer_size=50_000,  # every action of the run
     train_freq=4,
     gradient_steps=2,
-    learning_starts=250,
+    learning_starts=1000,
     exploration_fraction=0.2,
     exploration_final_eps=0.05,
     temporal_coefficients="uniform",

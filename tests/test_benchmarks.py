@@ -18,6 +18,7 @@ from goal_following_table import green_kept_per_seed
 from minigrid_maps import first_optimum_and_kept
 from mountain_car_action_values import Counterfactual
 from mountain_car_energy_pumping import PushWithTheVelocity
+from own_env import AcrobotMeasure
 from prediction_errors import episode_statistics
 from sample_efficiency import TimedEvalCallback, stayed_solved
 from stable_baselines3 import DQN
@@ -380,3 +381,34 @@ def test_every_shipped_entry_builds_and_trains(algo, env_id, tmp_path, monkeypat
     model = make_model(algo, entry, make_env(entry, env_id, seed=0), seed=0)
     model.learn(64)
     assert model._n_updates > 0
+
+
+def test_acrobot_energy_moves_only_with_the_torque():
+    env, measure = gym.make("Acrobot-v1"), AcrobotMeasure()
+    # Hanging at rest: the lowest tip and the lowest energy, -9.8 * (1.5 + 0.5) J
+    np.testing.assert_allclose(measure(np.array([1.0, 0.0, 1.0, 0.0, 0.0, 0.0]), -1.0, {}), [-2.0, -19.6, -1.0])
+    observation, _ = env.reset(seed=0)
+    energies = []
+    for step in range(30):
+        observation, reward, *_ = env.step(0 if step < 10 else 1)  # a torque, then none
+        energies.append(measure(observation, reward, {})[1])
+    assert energies[9] - energies[0] > 0.1  # the torque changes it
+    np.testing.assert_allclose(energies[10:], energies[10], atol=0.01)  # without one it is kept
+    assert measure(observation, -1.0, {})[2] == -32.0  # the return so far: -1, 30 steps, -1
+
+
+def test_own_env_example_trains_saves_and_tests_other_goals(tmp_path):
+    arguments = ("--setup", "dfp-example", "--seeds", "0", "--budget", "1200", "--eval-episodes", "1")
+    run_script(*("own_env.py", *arguments, "--save-folder", "models", "--out", "run.jsonl"), folder=tmp_path)
+    (trained,) = read_results(tmp_path / "run.jsonl")
+    assert trained["env_steps"] == 1200 and set(trained["evaluations"]) == {"top", "low", "still", "return only"}
+    assert trained["manifest"]["action_repeat"] == 1 and trained["manifest"]["hyperparameters"]["learning_starts"] == 1000
+    spread = trained["objective_spread"]["final"]
+    assert spread["relative"] == pytest.approx(spread["spread"] / spread["mean_abs_objective"], abs=1e-3)
+    # The saved model, tested again with the same goal and another, plays the same episode for the same goal
+    model = tmp_path / "models" / "dfp-example_repeat_1_seed_0.zip"
+    goals = ("--goals", "top=0,1,1", "more_return=0,1,2", "--eval-episodes", "1", "--out", "saved.jsonl")
+    run_script("own_env.py", "--test-saved", str(model), *goals, folder=tmp_path)
+    (saved,) = read_results(tmp_path / "saved.jsonl")
+    assert saved["seed"] == 0 and saved["evaluations"]["top"]["returns"] == trained["evaluations"]["top"]["returns"]
+    assert saved["evaluations"]["more_return"]["goal"] == [0.0, 1.0, 2.0]
