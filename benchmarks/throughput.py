@@ -20,12 +20,13 @@ the machine's load; the ratio of the medians is the figure to report.
 import argparse
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch as th
-from benchmark_utils import load_entry, make_env, make_model, monitored_env_steps
+from benchmark_utils import load_entry, make_env, make_model, manifest, monitored_env_steps, report
 from sb3_contrib import QRDQN
 from stable_baselines3 import DQN
 from stable_baselines3.common.base_class import BaseAlgorithm
@@ -140,6 +141,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=20_000, help="timesteps per run (env steps, but for an action repeat)")
     parser.add_argument("--repeats", type=int, default=3, help="alternating rounds")
+    parser.add_argument("--out", type=Path, default=None, help="JSON lines file to append the rounds and medians to")
     args = parser.parse_args()
     th.set_num_threads(1)
 
@@ -172,10 +174,21 @@ def main() -> None:
             versus_dfp = f"{median / medians['DQN collection only']:>7.2f} x DQN's collection"
         print(f"{name:<30} {median:>17.0f} {median / baseline:>7.2f} {versus_dfp}")
     print()
-    for batch_size, timings in sampling_microseconds((128, 256)).items():
+    sampling = sampling_microseconds((128, 256))
+    for batch_size, timings in sampling.items():
         for name, microseconds in timings.items():
             print(f"sample({batch_size}), {name:<26} {microseconds:>7.0f} us")
         print(f"sample({batch_size}), ratio {timings['MultiHorizonReplayBuffer'] / timings['DictReplayBuffer (SB3)']:>22.2f}")
+    if args.out is not None:
+        result = {
+            "steps_per_second": results,
+            "medians": medians,
+            "x_dqn": {name: round(median / baseline, 3) for name, median in medians.items()},
+            "sample_microseconds": sampling,
+        }
+        seeds = list(range(args.repeats))  # round i trains every contender with seed i
+        result["manifest"] = manifest(seeds, {"matched": MATCHED}, env=ENV_ID, steps=args.steps, repeats=args.repeats)
+        report(result, args.out)
 
 
 if __name__ == "__main__":

@@ -269,7 +269,7 @@ def test_vizdoom_benchmark_random_policy_ppo_and_dfp_on_d2_with_a_health_curve(t
 
 @pytest.mark.slow
 def test_throughput_benchmark_reports_every_contender(tmp_path):
-    output = run_script("throughput.py", "--steps", "1200", "--repeats", "1", folder=tmp_path)
+    output = run_script("throughput.py", "--steps", "1200", "--repeats", "1", "--out", "speed.jsonl", folder=tmp_path)
     names = (
         "DQN (zoo",
         "DFP (thesis network)",
@@ -283,6 +283,9 @@ def test_throughput_benchmark_reports_every_contender(tmp_path):
         assert f"round 1: {name}" in output
     assert "sample(128), MultiHorizonReplayBuffer" in output and "sample(256), ratio" in output
     assert "x DQN's collection" in output
+    (result,) = read_results(tmp_path / "speed.jsonl")
+    assert result["x_dqn"]["DQN (zoo, [256, 256])"] == 1.0 and len(result["steps_per_second"]["DFP (shipped entry)"]) == 1
+    assert result["manifest"]["hyperparameters"]["matched"]["train_freq"] == 16 and result["manifest"]["steps"] == 1200
 
 
 def test_update_efficiency_benchmark_reports_the_achieved_fraction(tmp_path):
