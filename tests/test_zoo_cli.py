@@ -1,6 +1,8 @@
 """The RL Zoo's own commands, run as a user runs them, from another folder."""
 
 import json
+import os
+import re
 import sys
 from pathlib import Path
 
@@ -55,6 +57,20 @@ def test_any_discrete_env_trains_from_an_entry_with_only_policy_and_budget(tmp_p
         model._current_progress_remaining = progress_remaining
         model._update_learning_rate(model.policy.optimizer)
         assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(learning_rate)
+
+
+def test_the_own_env_guides_acrobot_file_trains_with_the_measure_by_import_path(tmp_path):
+    root = Path(__file__).parent.parent
+    guide = (root / "docs" / "guide" / "own_env.md").read_text()
+    (tmp_path / "acrobot_dfp.yml").write_text(re.search(r"```yaml\n(Acrobot-v1:.*?)```", guide, re.S).group(1))
+    command = re.search(r"PYTHONPATH=benchmarks python -m rl_zoo3\.train (.*)\n", guide).group(1).split()
+    environment = {**os.environ, "PYTHONPATH": str(root / "benchmarks")}
+    arguments = [sys.executable, "-m", "rl_zoo3.train", *command, "-n", "1200", "--eval-episodes", "1", "--eval-freq", "1200"]
+    run(arguments, tmp_path, environment=environment)
+    model = DFP.load(tmp_path / "logs" / "dfp" / "Acrobot-v1_1" / "Acrobot-v1.zip")
+    # The guide's measure: [tip height, energy, return], with the guide's scales
+    assert model.observation_space["measurements"].shape == (3,) and list(model.measurement_scales) == [1.0, 5.0, 50.0]
+    assert model.learning_starts == 1000 and model.num_timesteps == 1200
 
 
 def test_ensemble_train_and_the_explicit_route(tmp_path):
