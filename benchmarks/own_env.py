@@ -115,11 +115,11 @@ EXAMPLE_HYPERPARAMETERS: dict[str, Any] = dict(
     temporal_coefficients="uniform",
 )
 GOAL_SPACE = "pos-neg"
-# Goals the example is tested with, in [height, energy, return]: "top" (the return weighed twice the energy) was the
-# best of [0, 1, 1], [0, 1, 2], [0, 1, 4] and [1, 1, 2] on seeds 0-2 (docs/reports/own_env_acrobot_action_repeat.md)
+# Goals the example is tested with, in [height, energy, return]: "top" (energy and return) was the best of
+# [0, 0, 1], [1, 0, 1], [0, 1, 1] and [1, 1, 1] on seeds 0-2, and stayed when [0, 1, 2] lost on fresh seeds
+# (docs/reports/own_env_acrobot.md, own_env_acrobot_action_repeat.md); the return alone is shown for comparison
 EXAMPLE_GOALS = {
-    "top": [0.0, 1.0, 2.0],
-    "energy and return": [0.0, 1.0, 1.0],
+    "top": [0.0, 1.0, 1.0],
     "low": [-1.0, 0.0, 0.0],
     "still": [0.0, -1.0, 0.0],
     "return only": [0.0, 0.0, 1.0],
