@@ -97,8 +97,8 @@ class AcrobotMeasure(Measure):
         return np.array([height, energy, self.episode_return], dtype=np.float32)
 
 
-# The worked example's settings, chosen on seeds 0-2 (docs/reports/own_env_acrobot.md, then
-# own_env_acrobot_action_repeat.md: an action every env step, learning from 1,000); 50,000 actions
+# The worked example's settings: chosen on seeds 0-2 (docs/reports/own_env_acrobot.md), then an action every
+# env step and learning from 1,000, and weight averaging (own_env_acrobot_action_repeat.md); 50,000 actions
 EXAMPLE_HYPERPARAMETERS: dict[str, Any] = dict(
     # The targets' scales, which trade the energy's J against the return's env steps whatever the repeat
     measurement_scales=[1.0, 5.0, 50.0],
@@ -113,6 +113,7 @@ EXAMPLE_HYPERPARAMETERS: dict[str, Any] = dict(
     exploration_fraction=0.2,
     exploration_final_eps=0.05,
     temporal_coefficients="uniform",
+    weight_averaging_tau=0.001,  # the greedy policy acts with averaged weights: a narrower spread over seeds
 )
 GOAL_SPACE = "pos-neg"
 # Goals the example is tested with, in [height, energy, return]: "top" (energy and return) was the best of

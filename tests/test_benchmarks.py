@@ -412,6 +412,7 @@ def test_own_env_example_trains_saves_and_tests_other_goals(tmp_path):
         "return only",
     }
     assert trained["manifest"]["action_repeat"] == 1 and trained["manifest"]["hyperparameters"]["learning_starts"] == 1000
+    assert trained["manifest"]["hyperparameters"]["weight_averaging_tau"] == 0.001
     spread = trained["objective_spread"]["final"]
     assert spread["relative"] == pytest.approx(spread["spread"] / spread["mean_abs_objective"], abs=1e-3)
     # The saved model, tested again with the same goal and another, plays the same episode for the same goal
