@@ -53,6 +53,13 @@ def test_internal_links_resolve(page):
     assert not broken, f"{page.relative_to(ROOT)} links to what does not exist: {broken}"
 
 
+@pytest.mark.parametrize("page", PAGES, ids=lambda page: str(page.relative_to(ROOT)))
+def test_path_links_name_files(page):
+    # MyST copies a "path:" target into the site as a download: a folder fails the docs build
+    folders = [link for link in re.findall(r"\]\(path:([^)\s]+)\)", page.read_text()) if (page.parent / link).is_dir()]
+    assert not folders, f"{page.relative_to(ROOT)} links folders as downloads: {folders}"
+
+
 def test_the_package_version_is_the_changelogs_latest_release():
     latest = re.search(r"^## (\S+)", (ROOT / "CHANGELOG.md").read_text(), re.M)
     assert latest is not None and sb3_dfp.__version__ == latest.group(1)
