@@ -404,13 +404,7 @@ def test_own_env_example_trains_saves_and_tests_other_goals(tmp_path):
     arguments = ("--setup", "dfp-example", "--seeds", "0", "--budget", "1200", "--eval-episodes", "1")
     run_script(*("own_env.py", *arguments, "--save-folder", "models", "--out", "run.jsonl"), folder=tmp_path)
     (trained,) = read_results(tmp_path / "run.jsonl")
-    assert trained["env_steps"] == 1200 and set(trained["evaluations"]) == {
-        "top",
-        "energy and return",
-        "low",
-        "still",
-        "return only",
-    }
+    assert trained["env_steps"] == 1200 and set(trained["evaluations"]) == {"top", "low", "still", "return only"}
     assert trained["manifest"]["action_repeat"] == 1 and trained["manifest"]["hyperparameters"]["learning_starts"] == 1000
     assert trained["manifest"]["hyperparameters"]["weight_averaging_tau"] == 0.001
     spread = trained["objective_spread"]["final"]
