@@ -263,6 +263,14 @@ def evaluate(
     }
 
 
+def evaluate_goals(
+    model: BaseAlgorithm, setup: str, goals: dict[str, list[float] | None], episodes: int, action_repeat: int
+) -> tuple[dict[str, dict[str, Any]], str]:
+    """:return: the evaluation of ``model`` with each named goal (None: the env's own), and how it was evaluated"""
+    evaluations = {name: evaluate(model, setup, goal, episodes, action_repeat) for name, goal in goals.items()}
+    return evaluations, f"final policy, greedy, {episodes} episodes from reset(seed={EVALUATION_SEED} + i)"
+
+
 def run(setup: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     """Train one setup on one seed, evaluate its final policy, and return its result line."""
     action_repeat = args.action_repeat if setup == "dfp-example" else 1
@@ -276,14 +284,14 @@ def run(setup: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     env_steps = monitored_env_steps(model.get_env())
     goals: dict[str, list[float] | None] = args.goals if setup == "dfp-example" else {"default": None}
     start = time.perf_counter()
-    evaluations = {name: evaluate(model, setup, goal, args.eval_episodes, action_repeat) for name, goal in goals.items()}
+    evaluations, evaluation = evaluate_goals(model, setup, goals, args.eval_episodes, action_repeat)
     details = dict(
         setup=setup,
         budget_env_steps=args.budget,
         model_timesteps=timesteps,
         action_repeat=action_repeat,
         overrides=args.hyperparams,
-        evaluation=f"final policy, greedy, {args.eval_episodes} episodes from reset(seed={EVALUATION_SEED} + i)",
+        evaluation=evaluation,
         **env_description,
     )
     result: dict[str, Any] = {
@@ -303,15 +311,8 @@ def run(setup: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
 def test_saved(path: Path, args: argparse.Namespace) -> dict[str, Any]:
     """Test a saved ``dfp-example`` model (``--save-folder``) with every goal of ``--goals``, without training."""
     model = DFP.load(path)
-    evaluations = {
-        name: evaluate(model, "dfp-example", goal, args.eval_episodes, args.action_repeat) for name, goal in args.goals.items()
-    }
-    details = dict(
-        setup="dfp-example",
-        model=str(path),
-        action_repeat=args.action_repeat,
-        evaluation=f"final policy, greedy, {args.eval_episodes} episodes from reset(seed={EVALUATION_SEED} + i)",
-    )
+    evaluations, evaluation = evaluate_goals(model, "dfp-example", args.goals, args.eval_episodes, args.action_repeat)
+    details = dict(setup="dfp-example", model=str(path), action_repeat=args.action_repeat, evaluation=evaluation)
     result = {"setup": "dfp-example", "seed": model.seed, "model": str(path), "evaluations": evaluations}
     result["manifest"] = manifest([model.seed], resolved_hyperparameters(model), **details)
     return result
