@@ -61,7 +61,12 @@ def test_exploration_picks_the_action_the_members_disagree_on():
     predictions[0, :, 2, 0, 0] = th.tensor([1.0, 2.0, 3.0, 4.0, 5.0])  # disagreement on action 2 only
     predictions[0, :, 0] += 5.0  # the goal (green goals) prefers action 0
     model.policy.member_predictions = lambda obs: predictions  # type: ignore[method-assign]
-    assert model.predict(obs, deterministic=False)[0] == 2
+    model._last_obs = {key: np.asarray(value)[None] for key, value in obs.items()}
+    assert model._sample_action(learning_starts=0)[0] == [2]
+    # predict() acts for the goal, SB3's default call too (deterministic=False): the exploration is the training's
+    model.policy.network.action_stream = lambda *inputs: predictions.flatten(3)  # type: ignore[method-assign]
+    assert model.predict(obs, deterministic=True)[0] == 0
+    assert model.predict(obs)[0] == 0
 
 
 def test_goal_directed_episodes_act_for_their_goal_while_the_others_explore():
@@ -71,7 +76,9 @@ def test_goal_directed_episodes_act_for_their_goal_while_the_others_explore():
     )
     model.learn(100)
     greedy, _ = model.predict(model._last_obs, deterministic=True)
-    uncertain, _ = model.predict(model._last_obs)
+    obs_tensor, _ = model.policy.obs_to_tensor(model._last_obs)
+    with th.no_grad():
+        uncertain = most_uncertain_action(model.policy.member_predictions(obs_tensor), model.min_prediction_scale).numpy()
     assert (greedy != uncertain).any()  # the two policies differ here, so the check is not trivial
     for rows in ([True, False], [False, True]):
         model._goal_directed_envs = np.array(rows)

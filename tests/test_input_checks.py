@@ -93,7 +93,7 @@ def test_bad_hyperparameters_are_clear_value_errors(model_class, kwargs, message
         (dict(goal_directed_probability=1.5), "goal_directed_probability"),
         (dict(uncertainty_exploration_end=-0.2), "uncertainty_exploration_end"),
         (dict(policy_kwargs=dict(ensemble_size=3)), "Pass ensemble_size to the algorithm itself"),
-        (dict(policy_kwargs=dict(min_prediction_scale=0.1)), "Pass min_prediction_scale to the algorithm itself"),
+        (dict(policy_kwargs=dict(network_values=None)), "Pass network_values to the algorithm itself"),
     ],
 )
 def test_bad_ensemble_parameters(kwargs, message):

@@ -46,8 +46,12 @@ def test_empty_modules_and_net_arch():
     # An empty module passes its input on: 16 + 3 measurements + 6 x 3 goal inputs
     assert model.policy.network.streams.hidden[0].weight.shape[1] == 16 + 3 + 18
     model.learn(100)
-    with pytest.raises(ValueError, match="perception_arch, measurement_arch, goal_arch and stream_arch"):
-        small_model(policy_kwargs=dict(net_arch=[64, 64]))
+    # SB3's net_arch names the layers after the input modules, as DQN's are the Q-network's hidden layers
+    model = small_model(policy_kwargs=dict(net_arch=[24, 8]))
+    assert model.policy.stream_arch == [24, 8]
+    assert [tuple(layer.weight.shape[2:]) for layer in model.policy.network.streams.hidden[::2]] == [(24,), (8,)]
+    with pytest.raises(ValueError, match="name the same layers"):
+        small_model(policy_kwargs=dict(net_arch=[64], stream_arch=[32]))
 
 
 @pytest.mark.parametrize("model_class", MODEL_LIST)
@@ -118,7 +122,7 @@ def test_measurement_inputs_have_their_own_scales(model_class):
         th.testing.assert_close(measurement_part, reference)
         assert policy.measurement_input_scales.tolist() == expected
     # Saved and loaded with the model
-    assert model.policy._get_constructor_parameters()["measurement_input_scales"] == [1.0, 2.0, 50.0]
+    assert model.policy._get_constructor_parameters()["network_values"].measurement_input_scales == (1.0, 2.0, 50.0)
 
 
 @pytest.mark.parametrize("model_class", MODEL_LIST)
@@ -191,7 +195,7 @@ def test_averaged_weights_move_by_polyak_update(model_class):
         if model_class is DFP:
             collected = policy.greedy_actions(obs_tensor, policy.network)
         else:
-            collected = most_uncertain_action(policy.member_predictions(obs_tensor), policy.min_prediction_scale)
+            collected = most_uncertain_action(policy.member_predictions(obs_tensor), model.min_prediction_scale)
     np.testing.assert_allclose(model.predict_future(obs), averaged_predictions.numpy(), rtol=1e-6)
     assert not np.allclose(model.predict_future(obs), model._in_measurement_units(obs, policy))
     np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], averaged_actions.numpy())

@@ -6,6 +6,7 @@ from conftest import MODEL_LIST, corridor_env, random_observations, small_model
 from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_dfp.common.policies
+from sb3_dfp import DFP
 
 
 @pytest.mark.parametrize("model_class", MODEL_LIST)
@@ -52,10 +53,10 @@ def test_predict_checks_the_observation_once(model_class, monkeypatch):
         assert len(checked) == 1
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
-def test_collection_acts_as_predict_does(model_class):
+def test_collection_acts_as_predict_does():
     # learn()'s acting path skips predict()'s checks and copies: the same actions for the same observations
-    model = small_model(model_class, env=make_vec_env(corridor_env, n_envs=4))
+    # (EnsembleDFP's collection explores by uncertainty instead: tests/test_ensemble.py)
+    model = small_model(DFP, env=make_vec_env(corridor_env, n_envs=4))
     model._last_obs = {key: np.asarray(value) for key, value in random_observations(4).items()}
     model.num_timesteps = model.learning_starts
     for exploration_rate in (0.0, 0.5):

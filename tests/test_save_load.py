@@ -28,7 +28,7 @@ def test_save_load_round_trip(model_class, tmp_path):
         # Every member is kept
         np.testing.assert_array_equal(loaded.predict_member_futures(obs), model.predict_member_futures(obs))
         assert loaded.predict_member_futures(obs).shape[1] == 3
-        assert loaded.policy.min_prediction_scale == 0.1
+        assert loaded.min_prediction_scale == 0.1
     # It learns on, with a replay buffer saved apart
     model.save_replay_buffer(tmp_path / "buffer")
     loaded.load_replay_buffer(tmp_path / "buffer")
@@ -135,7 +135,8 @@ def test_load_refuses_the_values_the_saved_weights_compute_with(tmp_path):
 def test_load_with_fewer_future_steps_is_refused_for_the_future_steps(tmp_path):
     # The saved coefficients (one per saved offset) no longer fit either, but the offsets are what load() was given
     small_model().save(tmp_path / "model")
-    refused = r"load\(\) was given future_steps=\[1, 2, 4\], the saved weights were trained with \(1, 2, 4, 8, 16, 32\)"
+    refused = r"load\(\) was given values the saved weights were not trained with .*"
+    refused += r"'future_steps': \(\(1, 2, 4, 8, 16, 32\), \(1, 2, 4\)\)"
     with pytest.raises(ValueError, match=refused):
         DFP.load(tmp_path / "model.zip", future_steps=[1, 2, 4])
 
@@ -154,9 +155,8 @@ def test_a_loaded_model_holds_no_random_action(tmp_path):
     # The held random actions belong to the episodes being collected: a loaded model starts without, for its own envs
     model.save(tmp_path / "model")
     loaded = DFP.load(tmp_path / "model", env=make_vec_env(corridor_env, n_envs=3))
-    assert loaded.exploration_max_duration == 8 and loaded._held_random_actions is None
-    loaded.learn(200, reset_num_timesteps=False)
-    assert len(loaded._held_random_actions.steps) == 3
+    assert loaded.exploration_max_duration == 8
+    assert loaded._held_random_actions.steps.tolist() == [0, 0, 0]
 
 
 def test_a_loaded_replay_buffer_keeps_its_records_and_takes_the_models_event_replay_fraction(tmp_path):

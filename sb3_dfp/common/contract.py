@@ -55,7 +55,7 @@ def check_measurement_space(observation_space: spaces.Space) -> int:
     return int(measurements.shape[0])
 
 
-def check_env(env: GymEnv) -> None:
+def check_dfp_env(env: GymEnv) -> None:
     """
     Check an env given to a model: its observation space follows DFP's contract (the same in every
     env of a VecEnv), its actions are 0..n-1, and no VecEnv wrapper changes the goal or the
@@ -64,11 +64,9 @@ def check_env(env: GymEnv) -> None:
     action_space = env.action_space
     if isinstance(action_space, spaces.Discrete) and action_space.start != 0:
         raise ValueError(f"DFP's actions are 0..n-1, the env's are {action_space}: shift them in a gymnasium ActionWrapper.")
-    from sb3_dfp.common.wrappers import VecCumulativeReward  # (the wrappers read the keys from here)
-
     wrapper = env
-    # VecCumulativeReward adds DFP's keys: what is below it sees no measurements or goal
-    while isinstance(wrapper, VecEnvWrapper) and not isinstance(wrapper, VecCumulativeReward):
+    # A VecEnv wrapper that adds DFP's keys (VecCumulativeReward) reads none: what is below it is free
+    while isinstance(wrapper, VecEnvWrapper) and MEASUREMENTS_KEY in getattr(wrapper.venv.observation_space, "spaces", {}):
         if isinstance(wrapper, VecFrameStack):
             raise ValueError(
                 "VecFrameStack stacks every key of a Dict observation, the goal and the measurements too (the model "

@@ -6,6 +6,7 @@ parameter and how to fix it (Optuna prunes a trial with a bad value instead of d
 import itertools
 import numbers
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -148,3 +149,62 @@ def check_temporal_coefficients(temporal_coefficients: Sequence[float] | str, n_
             f"the objective would not tell the actions apart (or use a preset among {TEMPORAL_PRESETS})."
         )
     return tuple(values.tolist())
+
+
+@dataclass(frozen=True)
+class NetworkValues:
+    """
+    The hyperparameters a DFP network's weights compute with, declared once: checked and made
+    canonical here, given to the policy as they are, saved with the model, and compared (never
+    changed) when a model, its parameters or its policy is loaded.
+
+    :param n_measurements: number of measurements
+    :param future_steps: the offsets ``k`` at which the changes ``m[t + k] - m[t]`` are predicted
+    :param temporal_coefficients: the weight of each offset in the objective, or a preset name
+    :param measurement_scales: per-measurement scales the targets are divided by (None: 1)
+    :param measurement_input_scales: per-measurement scales the measurement module divides its input by (None: 100)
+    :param weight_averaging: whether a moving average of the weights acts
+    :param ensemble_size: how many copies of the prediction streams (DFP: 1)
+    """
+
+    n_measurements: int
+    future_steps: Sequence[int] = DEFAULT_FUTURE_STEPS
+    temporal_coefficients: Sequence[float] | str = "thesis"
+    measurement_scales: Sequence[float] | None = None
+    measurement_input_scales: Sequence[float] | None = None
+    weight_averaging: bool = False
+    ensemble_size: int = 1
+
+    def __post_init__(self) -> None:
+        future_steps = check_future_steps(self.future_steps)
+        canonical = dict(
+            future_steps=future_steps,
+            temporal_coefficients=check_temporal_coefficients(self.temporal_coefficients, len(future_steps)),
+            measurement_scales=tuple(check_scales("measurement_scales", self.measurement_scales, self.n_measurements, 1.0)),
+            measurement_input_scales=tuple(
+                check_scales(
+                    "measurement_input_scales",
+                    self.measurement_input_scales,
+                    self.n_measurements,
+                    DEFAULT_MEASUREMENT_INPUT_SCALE,
+                )
+            ),
+            weight_averaging=bool(self.weight_averaging),
+            ensemble_size=as_int("ensemble_size", self.ensemble_size, minimum=1),
+        )
+        for name, value in canonical.items():
+            object.__setattr__(self, name, value)  # (frozen: the canonical values replace the given ones once)
+
+    def refuse_changes(self, who: str, **asked: Any) -> None:
+        """
+        Refuse the values ``asked`` (by name) where they differ from these (saved) ones.
+
+        :param who: what asked for them, the message's subject ("load() was given")
+        :param asked: values by name, e.g. ``**dataclasses.asdict(other)``
+        """
+        changed = {name: (getattr(self, name), value) for name, value in asked.items() if getattr(self, name) != value}
+        if changed:
+            raise ValueError(
+                f"{who} values the saved weights were not trained with ((saved, given) by name): {changed}. "
+                "They are part of what the network computes: keep them, or train a new model."
+            )

@@ -1,7 +1,6 @@
 """The policy base shared by DFP and Ensemble-DFP: the network, its moving average, the goal argmax."""
 
 import copy
-from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -14,10 +13,11 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
 from sb3_dfp.common.contract import GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY, check_observation
+from sb3_dfp.common.parameters import NetworkValues
 from sb3_dfp.common.torch_layers import DFPCnn, DFPLeakyReLU, DFPNetwork, PredictionStreams
 
 # The DFP paper's Adam settings, the default of the policies' Adam
-PAPER_ADAM_KWARGS: dict[str, Any] = dict(betas=(0.95, 0.999), eps=1e-4, fused=True)
+PAPER_ADAM_KWARGS: dict[str, Any] = dict(betas=(0.95, 0.999), eps=1e-4)
 
 
 def goal_objective(predictions: th.Tensor, goal: th.Tensor, temporal_coefficients: th.Tensor) -> th.Tensor:
@@ -49,10 +49,7 @@ class BaseDFPPolicy(BasePolicy):
     :param observation_space: Observation space, a Dict with ``measurements``, ``goal`` and optional inputs
     :param action_space: Action space (Discrete)
     :param lr_schedule: Learning rate schedule (could be constant)
-    :param temporal_coefficients: weight of each future step in the objective
-    :param measurement_scales: per-measurement scales of the predicted changes
-    :param measurement_input_scales: per-measurement scales the measurement module divides its input by
-    :param weight_averaging: keep ``averaged_network``, a moving average of the weights, to act with
+    :param network_values: what the weights compute with (offsets, coefficients, scales, averaging, copies)
     :param perception_arch: layer sizes of the perception MLP, after the features extractor
     :param measurement_arch: layer sizes of the measurement module
     :param goal_arch: layer sizes of the goal module (its input is ``temporal_coefficients (x) goal``)
@@ -64,15 +61,15 @@ class BaseDFPPolicy(BasePolicy):
     :param normalize_images: Whether to divide images by 255
     :param optimizer_class: The optimizer to use, ``th.optim.Adam`` by default
     :param optimizer_kwargs: Keyword arguments of the optimizer (for Adam: on top of the DFP paper's settings)
-    :param net_arch: not used: DFP's layers are set by the four ``*_arch`` parameters
+    :param net_arch: SB3's name for the layers after the input modules: another name for ``stream_arch``
     """
 
     observation_space: spaces.Dict
     action_space: spaces.Discrete
     default_features_extractor_class: ClassVar[type[BaseFeaturesExtractor]] = FlattenExtractor
-    # How many copies of the streams predict (DFP: one)
-    ensemble_size: int = 1
-    # The constructor's coefficients and scales, as tensors on the policy's device
+    # Whether the policy predicts with several copies of the streams (Ensemble-DFP's) or one (DFP's)
+    is_ensemble: ClassVar[bool] = False
+    # The network values' coefficients and scales, as tensors on the policy's device
     temporal_coefficients: th.Tensor
     measurement_scales: th.Tensor
     measurement_input_scales: th.Tensor
@@ -83,10 +80,7 @@ class BaseDFPPolicy(BasePolicy):
         observation_space: spaces.Dict,
         action_space: spaces.Discrete,
         lr_schedule: Schedule,
-        temporal_coefficients: Sequence[float],
-        measurement_scales: Sequence[float],
-        measurement_input_scales: Sequence[float],
-        weight_averaging: bool = False,
+        network_values: NetworkValues,
         perception_arch: list[int] | None = None,
         measurement_arch: list[int] | None = None,
         goal_arch: list[int] | None = None,
@@ -98,12 +92,18 @@ class BaseDFPPolicy(BasePolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
-        net_arch: None = None,
+        net_arch: list[int] | None = None,
     ):
-        if net_arch is not None:
+        if (network_values.ensemble_size > 1) != self.is_ensemble:
+            right_class = "EnsembleDFPPolicy" if network_values.ensemble_size > 1 else "DFPPolicy"
             raise ValueError(
-                f"DFP has no net_arch (got {net_arch!r}): set the layers with perception_arch, measurement_arch, "
-                "goal_arch and stream_arch, e.g. policy_kwargs=dict(stream_arch=[256])."
+                f"{type(self).__name__} cannot predict with {network_values.ensemble_size} copies of the streams: "
+                f"that is a {right_class}'s network (load a saved policy with {right_class}.load)."
+            )
+        if net_arch is not None and stream_arch is not None and list(net_arch) != list(stream_arch):
+            raise ValueError(
+                f"net_arch={net_arch!r} and stream_arch={stream_arch!r} name the same layers (those after the input "
+                "modules): give one of them."
             )
         if features_extractor_class is None:
             features_extractor_class = self.default_features_extractor_class
@@ -114,8 +114,11 @@ class BaseDFPPolicy(BasePolicy):
         if "lr" in (optimizer_kwargs or {}):
             raise ValueError("optimizer_kwargs sets lr: give the algorithm's learning_rate instead (it is scheduled).")
         if optimizer_class is th.optim.Adam:
-            # The DFP paper's Adam (the fused kernel is about 3x faster on CPU), with the given kwargs on top
-            optimizer_kwargs = {**PAPER_ADAM_KWARGS, **(optimizer_kwargs or {})}
+            # The DFP paper's Adam, with the given kwargs on top, and the fused kernel (about 3x faster on
+            # CPU) unless another implementation is asked for (torch refuses foreach and fused together)
+            given = optimizer_kwargs or {}
+            implementation = {} if {"foreach", "fused"} & set(given) else dict(fused=True)
+            optimizer_kwargs = {**PAPER_ADAM_KWARGS, **implementation, **given}
         super().__init__(
             observation_space,
             action_space,
@@ -125,8 +128,9 @@ class BaseDFPPolicy(BasePolicy):
             optimizer_kwargs=optimizer_kwargs,
             normalize_images=normalize_images,
         )
-        self.n_measurements = int(observation_space[MEASUREMENTS_KEY].shape[0])  # type: ignore[index]
-        self.n_future_steps = len(temporal_coefficients)
+        self.network_values = network_values
+        self.n_measurements = network_values.n_measurements
+        self.n_future_steps = len(network_values.future_steps)
         self.perception_keys = [key for key in observation_space.spaces if key not in (MEASUREMENTS_KEY, GOAL_KEY)]
         if not self.perception_keys and (
             perception_arch is not None or features_extractor_class is not FlattenExtractor or features_extractor_kwargs
@@ -143,16 +147,21 @@ class BaseDFPPolicy(BasePolicy):
         self.measurement_arch = [128, 128] if measurement_arch is None else measurement_arch
         self.goal_arch = [128, 128] if goal_arch is None else goal_arch
         self.goal_direction_input = goal_direction_input
-        self.stream_arch = [512] if stream_arch is None else stream_arch
+        if stream_arch is None:
+            stream_arch = [512] if net_arch is None else net_arch
+        self.stream_arch = stream_arch
         self.activation_fn = activation_fn
         # Constructor arguments, not weights: kept out of the state dict
-        self.register_buffer("temporal_coefficients", th.tensor(temporal_coefficients), persistent=False)
-        self.register_buffer("measurement_scales", th.tensor(measurement_scales), persistent=False)
-        self.register_buffer("measurement_input_scales", th.tensor(measurement_input_scales), persistent=False)
+        for name in ("temporal_coefficients", "measurement_scales", "measurement_input_scales"):
+            self.register_buffer(name, th.tensor(getattr(network_values, name)), persistent=False)
         self.network = self.make_network()
+        # SB3's name for the module that reads the observation (its batch-norm and dropout tests
+        # read it); not registered a second time, so the state dict keeps one copy of its weights
+        perception = self.network.perception
+        self.__dict__["features_extractor"] = None if perception is None else next(iter(perception.children()))
         # The acting weights (DFP.train moves them towards the trained ones with polyak_update); a
         # copy, so that the trained weights are drawn from the random stream alone
-        self.averaged_network = copy.deepcopy(self.network).requires_grad_(False) if weight_averaging else None
+        self.averaged_network = copy.deepcopy(self.network).requires_grad_(False) if network_values.weight_averaging else None
         self.optimizer = self.optimizer_class(self.network.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
 
     def _perception_space(self) -> spaces.Space:
@@ -167,6 +176,11 @@ class BaseDFPPolicy(BasePolicy):
 
     def _mlp(self, input_dim: int, net_arch: list[int]) -> nn.Sequential:
         return nn.Sequential(*create_mlp(input_dim, -1, net_arch, self.activation_fn))
+
+    @property
+    def ensemble_size(self) -> int:
+        """How many copies of the streams predict (DFP: one)."""
+        return self.network_values.ensemble_size
 
     def make_network(self) -> DFPNetwork:
         """The input modules and ``ensemble_size`` copies of the streams, freshly initialised."""
@@ -244,15 +258,6 @@ class BaseDFPPolicy(BasePolicy):
         action_stream = self._split_outputs(network.action_stream(*self._network_inputs(obs))).mean(dim=1)
         return goal_objective(action_stream, obs[GOAL_KEY].float(), self.temporal_coefficients).argmax(dim=1)
 
-    def collect_actions(self, obs: PyTorchObs, goal_directed: np.ndarray | None = None) -> th.Tensor:
-        """
-        The actions the training collects with, before epsilon-greedy: the trained weights' greedy actions.
-
-        :param obs: Observation
-        :param goal_directed: the rows that act for their goal (all of them for DFP)
-        """
-        return self.greedy_actions(obs, self.network)
-
     def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         return self.greedy_actions(observation, self.acting_network)
 
@@ -269,10 +274,7 @@ class BaseDFPPolicy(BasePolicy):
         data = super()._get_constructor_parameters()
         data.update(
             dict(
-                temporal_coefficients=self.temporal_coefficients.tolist(),
-                measurement_scales=self.measurement_scales.tolist(),
-                measurement_input_scales=self.measurement_input_scales.tolist(),
-                weight_averaging=self.averaged_network is not None,
+                network_values=self.network_values,
                 perception_arch=self.perception_arch,
                 measurement_arch=self.measurement_arch,
                 goal_arch=self.goal_arch,

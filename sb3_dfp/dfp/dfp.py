@@ -1,3 +1,5 @@
+import dataclasses
+import inspect
 import io
 import pathlib
 import warnings
@@ -7,28 +9,20 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.base_class import BaseAlgorithm, maybe_make_env
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.preprocessing import get_obs_shape
+from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
 from stable_baselines3.common.utils import LinearSchedule, obs_as_tensor, polyak_update, update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_dfp.common.buffers import EventReplayBuffer, MultiHorizonReplayBuffer, MultiHorizonReplayBufferSamples
-from sb3_dfp.common.contract import GOAL_KEY, MEASUREMENTS_KEY, check_env
+from sb3_dfp.common.contract import GOAL_KEY, MEASUREMENTS_KEY, check_dfp_env
 from sb3_dfp.common.exploration import HeldRandomActions, epsilon_greedy
-from sb3_dfp.common.parameters import (
-    DEFAULT_FUTURE_STEPS,
-    DEFAULT_MEASUREMENT_INPUT_SCALE,
-    as_float,
-    as_int,
-    check_future_steps,
-    check_scales,
-    check_temporal_coefficients,
-)
+from sb3_dfp.common.parameters import DEFAULT_FUTURE_STEPS, NetworkValues, as_float, as_int, check_future_steps
 from sb3_dfp.common.policies import BaseDFPPolicy
-from sb3_dfp.common.save_util import check_load_arguments
 from sb3_dfp.common.utils import masked_mse_loss, objective_statistics, refuse_owned_kwargs
 from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward
 from sb3_dfp.dfp.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
@@ -96,11 +90,14 @@ class DFP(OffPolicyAlgorithm):
     }
     # Entries of policy_kwargs and replay_buffer_kwargs that the algorithm's own parameters set
     owned_policy_kwargs: ClassVar[tuple[str, ...]] = (
-        "temporal_coefficients", "measurement_scales", "measurement_input_scales", "weight_averaging"
-    )  # fmt: skip
+        "network_values",
+        *(field.name for field in dataclasses.fields(NetworkValues) if field.name != "n_measurements"),
+    )
     owned_replay_buffer_kwargs: ClassVar[tuple[str, ...]] = ("future_steps", "min_horizon", "event_replay_fraction")
     # Linear schedule will be defined in `_setup_model()`
     exploration_schedule: Schedule
+    # What the network computes with, checked and declared once by _setup_model (and saved)
+    network_values: NetworkValues
     policy: BaseDFPPolicy
     replay_buffer: MultiHorizonReplayBuffer
 
@@ -191,7 +188,7 @@ class DFP(OffPolicyAlgorithm):
         self.exploration_rate = 0.0
         # Whether the learning rate decay applies (once the training passed lr_decay_fraction)
         self._lr_decayed = False
-        # Per env, the random actions held while collecting (exploration_max_duration > 1)
+        # Per env, the random actions held while collecting (exploration_max_duration > 1), made by _setup_model
         self._held_random_actions: HeldRandomActions | None = None
 
         if _init_setup_model:
@@ -207,7 +204,7 @@ class DFP(OffPolicyAlgorithm):
                 stacklevel=2,
             )
             env = VecCumulativeReward(env) if isinstance(env, VecEnv) else MeasurementWrapper(env)
-        check_env(env)
+        check_dfp_env(env)
         return BaseAlgorithm._wrap_env(env, verbose, monitor_wrapper)
 
     def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
@@ -229,11 +226,19 @@ class DFP(OffPolicyAlgorithm):
         the model is set up, so that values given to ``load`` (the RL Zoo's ``-i``) are checked too.
         The buffer and the policy trust them.
         """
-        n_measurements = int(self.observation_space[MEASUREMENTS_KEY].shape[0])  # type: ignore[index]
-        self.future_steps = check_future_steps(self.future_steps)
-        self.temporal_coefficients = check_temporal_coefficients(self.temporal_coefficients, len(self.future_steps))
-        for name, default in (("measurement_scales", 1.0), ("measurement_input_scales", DEFAULT_MEASUREMENT_INPUT_SCALE)):
-            setattr(self, name, tuple(check_scales(name, getattr(self, name), n_measurements, default)))
+        self.weight_averaging_tau = as_float(
+            "weight_averaging_tau (1 for no averaging)", self.weight_averaging_tau, low=0.0, high=1.0, low_open=True
+        )
+        saved = self.__dict__.get("network_values")  # (a loaded model's, from its file)
+        if saved is not None:
+            # (compared first: the other values' checks count on the number of offsets)
+            saved.refuse_changes("load() was given", future_steps=check_future_steps(self.future_steps))
+        asked = self._asked_network_values()
+        if saved is not None:
+            saved.refuse_changes("load() was given", **dataclasses.asdict(asked))
+        self.network_values = asked
+        self.future_steps, self.temporal_coefficients = asked.future_steps, asked.temporal_coefficients
+        self.measurement_scales, self.measurement_input_scales = asked.measurement_scales, asked.measurement_input_scales
         for name, minimum in INTEGER_PARAMETERS.items():
             setattr(self, name, as_int(name, getattr(self, name), minimum=minimum))
         if not callable(self.learning_rate):
@@ -242,9 +247,6 @@ class DFP(OffPolicyAlgorithm):
         self.lr_decay_factor = as_float("lr_decay_factor", self.lr_decay_factor, low=0.0, high=1.0, low_open=True)
         for name in FRACTION_PARAMETERS:
             setattr(self, name, as_float(name, getattr(self, name), low=0.0, high=1.0))
-        self.weight_averaging_tau = as_float(
-            "weight_averaging_tau (1 for no averaging)", self.weight_averaging_tau, low=0.0, high=1.0, low_open=True
-        )
         if self.replay_buffer_class is None:
             self.replay_buffer_class = EventReplayBuffer if self.event_replay_fraction > 0 else MultiHorizonReplayBuffer
         events = issubclass(self.replay_buffer_class, EventReplayBuffer)
@@ -256,11 +258,15 @@ class DFP(OffPolicyAlgorithm):
                 "keeps its saved buffer class: give load() the replay_buffer_class too)."
             )
 
-    def _owned_policy_kwargs(self) -> dict[str, Any]:
-        return dict(
-            temporal_coefficients=self.temporal_coefficients,
-            measurement_scales=self.measurement_scales,
-            measurement_input_scales=self.measurement_input_scales,
+    def _asked_network_values(self) -> NetworkValues:
+        """The network values the hyperparameters ask for (checked and canonical; EnsembleDFP adds its members)."""
+        n_measurements = int(self.observation_space[MEASUREMENTS_KEY].shape[0])  # type: ignore[index]
+        return NetworkValues(
+            n_measurements,
+            self.future_steps,
+            self.temporal_coefficients,
+            self.measurement_scales,
+            self.measurement_input_scales,
             weight_averaging=self.weight_averaging_tau < 1.0,
         )
 
@@ -275,7 +281,7 @@ class DFP(OffPolicyAlgorithm):
         # SB3 builds the buffer and the policy from these two dicts; they hold the owned entries only
         # meanwhile, so that the saved policy_kwargs stay what the user gave (load() compares them)
         given_policy_kwargs, given_replay_buffer_kwargs = self.policy_kwargs, self.replay_buffer_kwargs
-        self.policy_kwargs = {**given_policy_kwargs, **self._owned_policy_kwargs()}
+        self.policy_kwargs = {**given_policy_kwargs, "network_values": self.network_values}
         self.replay_buffer_kwargs = {**given_replay_buffer_kwargs, **self._owned_replay_buffer_kwargs()}
         try:
             super()._setup_model()
@@ -284,16 +290,9 @@ class DFP(OffPolicyAlgorithm):
         self.exploration_schedule = LinearSchedule(
             self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
         )
-
-    def _network_values(self) -> dict[str, Any]:
-        """The hyperparameters the saved weights compute with: load() refuses to change them."""
-        return dict(
-            future_steps=self.future_steps,
-            temporal_coefficients=self.temporal_coefficients,
-            measurement_scales=self.measurement_scales,
-            measurement_input_scales=self.measurement_input_scales,
-            weight_averaging=self.weight_averaging_tau < 1.0,
-        )
+        if self.exploration_max_duration > 1:
+            n_actions = int(self.action_space.n)  # type: ignore[attr-defined]
+            self._held_random_actions = HeldRandomActions(self.n_envs, n_actions, self.exploration_max_duration)
 
     @classmethod
     def load(
@@ -307,14 +306,53 @@ class DFP(OffPolicyAlgorithm):
         **kwargs: Any,
     ) -> SelfDFP:
         """
-        See SB3's ``load()``. Hyperparameters given as ``kwargs`` are checked and applied like the
-        constructor's; those the saved weights compute with (``_network_values``) cannot change.
+        See SB3's ``load()``. Hyperparameters given as ``kwargs`` (or ``custom_objects``) are checked and
+        applied like the constructor's; the network values the saved weights compute with cannot change.
         """
-        env = check_load_arguments(cls, path, env, device, custom_objects, kwargs)
-        model = super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+        unknown = sorted(set(kwargs) - set(inspect.signature(cls.__init__).parameters) - {"policy", "env"})
+        if unknown:
+            raise TypeError(f"{cls.__name__}.load() got {unknown}, which are no parameters of {cls.__name__}: a typo?")
+        refuse_owned_kwargs(kwargs.get("policy_kwargs"), "policy_kwargs", cls.owned_policy_kwargs)
+        refuse_owned_kwargs(kwargs.get("replay_buffer_kwargs"), "replay_buffer_kwargs", cls.owned_replay_buffer_kwargs)
+        try:
+            model = super().load(
+                path,
+                None if env is None else maybe_make_env(env, 0),
+                device,
+                custom_objects,
+                print_system_info,
+                force_reset,
+                **kwargs,
+            )
+        except ValueError as error:
+            if not str(error).startswith("Observation spaces do not match"):
+                raise
+            raise ValueError(
+                f"{error}: build the env as it was trained (the same measurements and wrappers: the RL Zoo entry's "
+                "env_wrapper, or sb3_dfp.envs.make_dfp_env for the project's envs)."
+            ) from error
         # The exploration rate follows the schedule it is given
         model.exploration_rate = model.exploration_schedule(model._current_progress_remaining)
         return model
+
+    def set_parameters(
+        self,
+        load_path_or_dict: str | pathlib.Path | io.BufferedIOBase | dict[str, Any],
+        exact_match: bool = True,
+        device: th.device | str = "auto",
+    ) -> None:
+        """See SB3's ``set_parameters()``; a file saved with other network values is refused."""
+        if isinstance(load_path_or_dict, dict):
+            return super().set_parameters(load_path_or_dict, exact_match, device)
+        data, params, _ = load_from_zip_file(load_path_or_dict, device=device)
+        saved = (data or {}).get("network_values")
+        if saved is not None:
+            saved.refuse_changes("This model has", **dataclasses.asdict(self.network_values))
+        return super().set_parameters(params, exact_match, device)
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        # As DQN: the optimizer's state too, so that training resumes where it stopped
+        return ["policy", "policy.optimizer"], []
 
     def _setup_learn(
         self,
@@ -324,18 +362,16 @@ class DFP(OffPolicyAlgorithm):
         tb_log_name: str = "run",
         progress_bar: bool = False,
     ) -> tuple[int, Any]:
-        if self.replay_buffer is not None and (reset_num_timesteps or self._last_obs is None):
+        new_episodes = reset_num_timesteps or self._last_obs is None
+        if self.replay_buffer is not None and new_episodes:
             # The envs are about to be reset: the stored episodes end here
             self.replay_buffer.truncate_last_trajectory()
         if reset_num_timesteps:
             self._lr_decayed = False
-        if self.exploration_max_duration > 1 and (
-            reset_num_timesteps or self._last_obs is None or not self._held_random_actions
-        ):
-            # New episodes: no random action is held
-            n_actions = int(self.action_space.n)  # type: ignore[attr-defined]
-            self._held_random_actions = HeldRandomActions(self.n_envs, n_actions, self.exploration_max_duration)
-        return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        if new_episodes:
+            self._on_episode_end(np.arange(self.n_envs))
+        return result
 
     def load_replay_buffer(
         self,
@@ -373,7 +409,7 @@ class DFP(OffPolicyAlgorithm):
                 "collect a new one, or load it into a model with event_replay_fraction=0."
             )
         mask_after_termination = self.replay_buffer_kwargs.get("mask_after_termination", False)
-        buffer.set_targets(self.future_steps, self.min_horizon, mask_after_termination)
+        buffer.set_targets(self.network_values.future_steps, self.min_horizon, mask_after_termination)
         if truncate_last_traj:
             self.replay_buffer.truncate_last_trajectory()
 
@@ -386,24 +422,19 @@ class DFP(OffPolicyAlgorithm):
         dones: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
-        """As SB3's, but of the next observations only the measurements are copied, the one key the buffer keeps."""
-        if self._vec_normalize_env is not None:
-            new_original_obs = self._vec_normalize_env.get_original_obs()
-            reward_ = self._vec_normalize_env.get_original_reward()
-        else:
-            self._last_original_obs, new_original_obs, reward_ = self._last_obs, new_obs, reward
-        # An env whose episode ended was reset: its last measurements are in the terminal observation
-        next_measurements = np.array(new_original_obs[MEASUREMENTS_KEY])
-        for env_index in np.flatnonzero(dones):
-            terminal_observation = infos[env_index].get("terminal_observation")
-            if terminal_observation is not None:
-                next_measurements[env_index] = terminal_observation[MEASUREMENTS_KEY]
-        replay_buffer.add(self._last_original_obs, {MEASUREMENTS_KEY: next_measurements}, buffer_action, reward_, dones, infos)
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+        if dones.any():
+            self._on_episode_end(np.flatnonzero(dones))
+
+    def _on_episode_end(self, env_indices: np.ndarray) -> None:
+        """
+        Called once for each episode that ends while collecting, after its last transition is stored (and for
+        every env when ``learn`` resets them): what the collection keeps per episode starts anew.
+
+        :param env_indices: the envs whose episode ended
+        """
         if self._held_random_actions is not None:
-            self._held_random_actions.end_episodes(dones)
-        self._last_obs = new_obs
-        if self._vec_normalize_env is not None:
-            self._last_original_obs = new_original_obs
+            self._held_random_actions.end_episodes(env_indices)
 
     def _on_step(self) -> None:
         """Update the exploration rate, after each step in the environment."""
@@ -476,8 +507,8 @@ class DFP(OffPolicyAlgorithm):
         return explored.reshape(actions.shape), state
 
     def _collect_actions(self, observation: PyTorchObs) -> th.Tensor:
-        """The policy's actions while collecting, before epsilon-greedy (EnsembleDFP adds its goal-directed episodes)."""
-        return self.policy.collect_actions(observation)
+        """The actions the training collects with, before the random ones: the trained weights' greedy actions."""
+        return self.policy.greedy_actions(observation, self.policy.network)
 
     def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
         if self.num_timesteps < learning_starts:
@@ -538,5 +569,5 @@ class DFP(OffPolicyAlgorithm):
         )
 
     def _excluded_save_params(self) -> list[str]:
-        # The held random actions belong to the episodes being collected, which a saved model does not keep
+        # What the collection keeps per episode: a loaded model starts new episodes (as SB3's load resets the env)
         return [*super()._excluded_save_params(), "_held_random_actions"]

@@ -1,3 +1,4 @@
+import dataclasses
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
@@ -7,10 +8,12 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, Schedule
 
 from sb3_dfp.common.buffers import MultiHorizonReplayBuffer, MultiHorizonReplayBufferSamples
-from sb3_dfp.common.parameters import DEFAULT_FUTURE_STEPS, as_float, as_int
+from sb3_dfp.common.contract import GOAL_KEY
+from sb3_dfp.common.parameters import DEFAULT_FUTURE_STEPS, NetworkValues, as_float, as_int
+from sb3_dfp.common.policies import goal_objective
 from sb3_dfp.common.utils import masked_mse_loss
 from sb3_dfp.dfp.dfp import DFP
-from sb3_dfp.ensemble_dfp.policies import CnnPolicy, EnsembleDFPPolicy, MlpPolicy, MultiInputPolicy
+from sb3_dfp.ensemble_dfp.policies import CnnPolicy, EnsembleDFPPolicy, MlpPolicy, MultiInputPolicy, most_uncertain_action
 
 
 class EnsembleDFP(DFP):
@@ -41,7 +44,6 @@ class EnsembleDFP(DFP):
         "MultiInputPolicy": MultiInputPolicy,
     }
     policy: EnsembleDFPPolicy
-    owned_policy_kwargs = (*DFP.owned_policy_kwargs, "ensemble_size", "min_prediction_scale")
 
     def __init__(
         self,
@@ -116,8 +118,8 @@ class EnsembleDFP(DFP):
         self.min_prediction_scale = min_prediction_scale
         self.goal_directed_probability = goal_directed_probability
         self.uncertainty_exploration_end = uncertainty_exploration_end
-        # Per env: whether its current training episode acts for its goal
-        self._goal_directed_envs: np.ndarray | None = None
+        # Per env: whether its current training episode acts for its goal (drawn when it starts)
+        self._goal_directed_envs: np.ndarray
         if _init_setup_model:
             self._setup_model()
 
@@ -132,37 +134,35 @@ class EnsembleDFP(DFP):
             "uncertainty_exploration_end", self.uncertainty_exploration_end, low=0.0, high=1.0
         )
 
-    def _owned_policy_kwargs(self) -> dict[str, Any]:
-        return dict(
-            super()._owned_policy_kwargs(),
-            ensemble_size=self.ensemble_size,
-            min_prediction_scale=self.min_prediction_scale,
-        )
+    def _asked_network_values(self) -> NetworkValues:
+        return dataclasses.replace(super()._asked_network_values(), ensemble_size=self.ensemble_size)
 
-    def _network_values(self) -> dict[str, Any]:
-        return {**super()._network_values(), "ensemble_size": self.ensemble_size}
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        self._goal_directed_envs = np.zeros(self.n_envs, dtype=bool)
 
-    def _setup_learn(self, total_timesteps: int, *args: Any, **kwargs: Any) -> tuple[int, Any]:
-        result = super()._setup_learn(total_timesteps, *args, **kwargs)
-        if self._goal_directed_envs is None or len(self._goal_directed_envs) != self.n_envs:
-            self._goal_directed_envs = self._draw_goal_directed(self.n_envs)
-        return result
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_goal_directed_envs"]
+
+    def _on_episode_end(self, env_indices: np.ndarray) -> None:
+        super()._on_episode_end(env_indices)
+        self._goal_directed_envs[env_indices] = self._draw_goal_directed(len(env_indices))
 
     def _collect_actions(self, observation: PyTorchObs) -> th.Tensor:
-        return self.policy.collect_actions(observation, goal_directed=self._goal_directed_envs)
-
-    def _store_transition(
-        self,
-        replay_buffer: Any,
-        buffer_action: np.ndarray,
-        new_obs: Any,
-        reward: np.ndarray,
-        dones: np.ndarray,
-        infos: list[dict[str, Any]],
-    ) -> None:
-        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
-        if self._goal_directed_envs is not None and dones.any():
-            self._goal_directed_envs[dones] = self._draw_goal_directed(int(dones.sum()))
+        """
+        The most uncertain action (:func:`~sb3_dfp.most_uncertain_action`), and in the episodes that act
+        for their goal the goal argmax of the members' mean, from one forward pass of the trained weights.
+        """
+        predictions = self.policy.member_predictions(observation)
+        actions = most_uncertain_action(predictions, self.min_prediction_scale)
+        if self._goal_directed_envs.any():
+            assert isinstance(observation, dict)
+            mean_objective = goal_objective(
+                predictions.mean(dim=1), observation[GOAL_KEY].float(), self.policy.temporal_coefficients
+            )
+            goal_directed = th.as_tensor(self._goal_directed_envs, device=actions.device)
+            actions = th.where(goal_directed, mean_objective.argmax(dim=1), actions)
+        return actions
 
     def _draw_goal_directed(self, n_episodes: int) -> np.ndarray:
         """Which of ``n_episodes`` starting now act for their goal instead of exploring by uncertainty."""

@@ -1,13 +1,10 @@
-from typing import Any, TypeVar
+from typing import TypeVar
 
 import numpy as np
 import torch as th
-from gymnasium import spaces
 from stable_baselines3.common.torch_layers import CombinedExtractor
-from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 
-from sb3_dfp.common.contract import GOAL_KEY
-from sb3_dfp.common.policies import BaseDFPPolicy, goal_objective
+from sb3_dfp.common.policies import BaseDFPPolicy
 from sb3_dfp.common.torch_layers import DFPCnn
 
 ArrayOrTensor = TypeVar("ArrayOrTensor", np.ndarray, th.Tensor)
@@ -48,54 +45,13 @@ def most_uncertain_action(predictions: ArrayOrTensor, min_prediction_scale: floa
 class EnsembleDFPPolicy(BaseDFPPolicy):
     """
     Policy class for Ensemble-DFP: the perception, measurement and goal modules are shared, the
-    expectation and action streams are replicated ``ensemble_size`` times (as batched layers).
-    Acting greedily (``deterministic=True``) uses the members' mean prediction and DFP's goal
-    argmax; acting otherwise (the training phase) picks the most uncertain action.
-
-    :param ensemble_size: number of members
-    :param min_prediction_scale: the thesis' v_l, see :func:`most_uncertain_action`
-    :param kwargs: see :class:`~sb3_dfp.common.policies.BaseDFPPolicy`
+    expectation and action streams are replicated ``network_values.ensemble_size`` times (as batched
+    layers). It acts as DFP's on the members' mean prediction; how the members explore while
+    training is the algorithm's (see :class:`~sb3_dfp.EnsembleDFP`). See
+    :class:`~sb3_dfp.common.policies.BaseDFPPolicy` for the network and the parameters.
     """
 
-    def __init__(
-        self,
-        observation_space: spaces.Dict,
-        action_space: spaces.Discrete,
-        lr_schedule: Schedule,
-        ensemble_size: int = 5,
-        min_prediction_scale: float = 0.05,
-        **kwargs: Any,
-    ):
-        # Read by the network's construction in BaseDFPPolicy.__init__
-        self.ensemble_size = ensemble_size
-        self.min_prediction_scale = min_prediction_scale
-        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
-
-    def collect_actions(self, obs: PyTorchObs, goal_directed: np.ndarray | None = None) -> th.Tensor:
-        """
-        The most uncertain action, and the goal argmax of the members' mean in the ``goal_directed``
-        rows (from the same forward pass), with the trained weights.
-
-        :param obs: Observation
-        :param goal_directed: the rows (envs) that act for their goal instead of exploring (none if None)
-        """
-        predictions = self.member_predictions(obs)
-        actions = most_uncertain_action(predictions, self.min_prediction_scale)
-        if goal_directed is not None and goal_directed.any():
-            assert isinstance(obs, dict)
-            objective = goal_objective(predictions.mean(dim=1), obs[GOAL_KEY].float(), self.temporal_coefficients)
-            actions = th.where(th.as_tensor(goal_directed, device=actions.device), objective.argmax(dim=1), actions)
-        return actions
-
-    def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
-        if deterministic:
-            return super()._predict(observation, deterministic)
-        return self.collect_actions(observation)
-
-    def _get_constructor_parameters(self) -> dict[str, Any]:
-        data = super()._get_constructor_parameters()
-        data.update(ensemble_size=self.ensemble_size, min_prediction_scale=self.min_prediction_scale)
-        return data
+    is_ensemble = True
 
 
 MlpPolicy = EnsembleDFPPolicy
