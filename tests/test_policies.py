@@ -209,3 +209,10 @@ def test_averaged_weights_move_by_polyak_update(model_class):
             averaged_members = policy.member_predictions(obs_tensor, policy.averaged_network) * policy.measurement_scales
         np.testing.assert_allclose(model.predict_member_futures(obs), trained_members.numpy(), rtol=1e-6)
         assert not np.allclose(model.predict_member_futures(obs), averaged_members.numpy())
+
+
+def test_another_adam_implementation_replaces_the_fused_one():
+    model = small_model(policy_kwargs=dict(SMALL_NET, optimizer_kwargs=dict(foreach=True)))
+    assert model.policy.optimizer.defaults["foreach"] is True and not model.policy.optimizer.defaults["fused"]
+    model.learn(60)
+    assert small_model().policy.optimizer.defaults["fused"] is True

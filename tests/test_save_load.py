@@ -196,3 +196,61 @@ def test_loading_a_replay_buffer_of_another_n_envs_is_refused(tmp_path):
         match=r"The replay buffer holds \(n_envs, .*\) \(2, .*\), the model collects \(1, ",
     ):
         one.load_replay_buffer(tmp_path / "buffer.pkl")
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_training_resumes_after_save_and_load_as_without_them(model_class, tmp_path):
+    # The optimizer is saved with the policy, as DQN's: Adam's step count and moments, then the same update
+    model = small_model(model_class, seed=0)
+    model.learn(200)
+    model.save(tmp_path / "model")
+    loaded = model_class.load(tmp_path / "model", env=corridor_env())
+    saved_state, loaded_state = model.policy.optimizer.state_dict(), loaded.policy.optimizer.state_dict()
+    assert saved_state["state"] and saved_state["state"].keys() == loaded_state["state"].keys()
+    for index, state in saved_state["state"].items():
+        for name in ("step", "exp_avg", "exp_avg_sq"):
+            th.testing.assert_close(loaded_state["state"][index][name], state[name], rtol=0, atol=0)
+    batch = model.replay_buffer.sample(16)
+    for trained in (model, loaded):
+        loss, _ = trained._prediction_loss(batch)
+        trained.policy.optimizer.zero_grad()
+        loss.backward()
+        trained.policy.optimizer.step()
+    for after_save, unsaved in zip(loaded.policy.parameters(), model.policy.parameters(), strict=True):
+        th.testing.assert_close(after_save, unsaved, rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_network_values_cannot_come_in_by_custom_objects_or_set_parameters(model_class, tmp_path):
+    model = small_model(model_class)
+    model.save(tmp_path / "model")
+    refused = (
+        r"values the saved weights were not trained with .*'measurement_scales': \(\(1.0, 1.0, 1.0\), \(10.0, 10.0, 10.0\)\)"
+    )
+    with pytest.raises(ValueError, match=refused):
+        model_class.load(tmp_path / "model", custom_objects=dict(measurement_scales=[10.0] * 3))
+    with pytest.raises(ValueError, match="future_steps"):
+        model_class.load(tmp_path / "model", custom_objects=dict(future_steps=[1, 2, 4, 8, 16, 64]))
+    other = small_model(model_class, measurement_scales=[10.0] * 3)
+    with pytest.raises(ValueError, match="This model has values the saved weights were not trained with"):
+        other.set_parameters(tmp_path / "model")
+    # The same values go through, and the weights are the file's
+    same = small_model(model_class, seed=1)
+    same.set_parameters(tmp_path / "model")
+    obs = random_observations(4)
+    np.testing.assert_array_equal(same.predict_future(obs), model.predict_future(obs))
+
+
+def test_a_policy_file_names_the_policy_class_that_loads_it(tmp_path):
+    from sb3_dfp.dfp.policies import DFPPolicy
+    from sb3_dfp.ensemble_dfp.policies import EnsembleDFPPolicy
+
+    small_model(DFP).policy.save(tmp_path / "dfp_policy")
+    small_model(EnsembleDFP).policy.save(tmp_path / "ensemble_policy")
+    with pytest.raises(
+        ValueError, match=r"that is a EnsembleDFPPolicy's network \(load a saved policy with EnsembleDFPPolicy.load\)"
+    ):
+        DFPPolicy.load(tmp_path / "ensemble_policy")
+    with pytest.raises(ValueError, match=r"that is a DFPPolicy's network \(load a saved policy with DFPPolicy.load\)"):
+        EnsembleDFPPolicy.load(tmp_path / "dfp_policy")
+    assert EnsembleDFPPolicy.load(tmp_path / "ensemble_policy").ensemble_size == 5

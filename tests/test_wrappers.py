@@ -7,7 +7,7 @@ from conftest import SMALL_NET, corridor_env
 from gymnasium import spaces
 from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_dfp import DFP, MeasurementWrapper
+from sb3_dfp import DFP, Measure, MeasurementWrapper
 from sb3_dfp.envs import MountainCarEnergyMeasurements, make_dfp_env
 from sb3_dfp.envs.corridor import TwoGoalCorridor, corridor_measurements
 
@@ -120,3 +120,77 @@ def test_make_dfp_env_gives_an_env_its_measurements():
     minigrid = make_dfp_env("MiniGridDFP-Medium-v0", goal=(1.0, -1.0))
     assert type(minigrid) is type(gym.make("MiniGridDFP-Medium-v0"))
     np.testing.assert_array_equal(minigrid.reset(seed=0)[0]["goal"], [1.0, -1.0])
+
+
+@pytest.mark.parametrize(
+    "indices", [None, 1, np.int64(1), [0, 2], (2,), range(1, 3), np.array([0, 1]), np.flatnonzero([0, 0, 0]), np.array(2)]
+)
+def test_set_goal_takes_every_index_form_of_sb3s_vec_env_methods(indices):
+    from sb3_dfp import set_goal
+
+    env = make_vec_env(corridor_env, n_envs=3)
+    set_goal(env, [0.0, 1.0, 0.0], indices=indices)
+    changed = range(3) if indices is None else np.asarray(indices).reshape(-1).tolist()
+    for env_index, goal in enumerate(env.get_attr("goal")):
+        assert goal.tolist() == ([0.0, 1.0, 0.0] if env_index in changed else [1.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="indices must be env indices"):
+        set_goal(env, [0.0, 1.0, 0.0], indices=np.array([True, False, True]))
+
+
+class _Level(gym.Env):
+    """A measurement of a high level, or one that falls below 0 in an unsigned Box."""
+
+    action_space = spaces.Discrete(2)
+
+    def __init__(self, level: float, dtype: type) -> None:
+        self.level, self.dtype = level, dtype
+        low = 0 if dtype is np.uint8 else -np.inf
+        measurements = spaces.Box(low, 255 if dtype is np.uint8 else np.inf, shape=(1,), dtype=dtype)
+        self.observation_space = spaces.Dict({"measurements": measurements, "goal": spaces.Box(-1, 1, shape=(1,))})
+        self.steps = 0
+
+    def _observation(self) -> dict:
+        value = self.level + (0.1 * self.steps if self.dtype is not np.uint8 else -self.steps)
+        return {"measurements": np.array([value], dtype=self.dtype), "goal": np.ones(1, dtype=np.float32)}
+
+    def reset(self, *, seed=None, options=None):
+        self.steps = 0
+        return self._observation(), {}
+
+    def step(self, action):
+        self.steps += 1
+        return self._observation(), 0.0, False, self.steps >= 40, {}
+
+
+class _HighLevel(Measure):
+    """1e7, then +0.1 a step."""
+
+    n_measurements = 1
+
+    def reset(self) -> None:
+        self.level = 1e7 - 0.1
+
+    def __call__(self, observation, reward, info) -> np.ndarray:
+        self.level += 0.1
+        return np.array([self.level])
+
+
+@pytest.mark.parametrize(
+    "make_env, expected_last",
+    [
+        # A float64 level keeps its digits in the buffer: 32 steps of +0.1 at 1e7
+        (lambda: _Level(1e7, np.float64), 3.2),
+        # An unsigned measurement falls without wrapping around: 32 steps of -1 from 200
+        (lambda: _Level(200, np.uint8), -32.0),
+        # MeasurementWrapper's measurements are float64: 32 steps of +0.1 from 1e7
+        (lambda: MeasurementWrapper(gym.make("MountainCar-v0"), _HighLevel()), 3.2),
+    ],
+)
+def test_targets_keep_the_measurements_precision(make_env, expected_last):
+    model = DFP("MlpPolicy", make_env(), learning_starts=100, exploration_initial_eps=0.0)
+    model.learn(100)
+    buffer = model.replay_buffer
+    rows = np.arange(5)
+    samples = buffer._get_samples(rows, np.zeros(5, dtype=int), *buffer._find_episode_end(rows, np.zeros(5, dtype=int)))
+    np.testing.assert_allclose(samples.targets[:, -1, 0].numpy(), expected_last, rtol=1e-6)
+    np.testing.assert_allclose(samples.targets[:, 0, 0].numpy(), expected_last / 32, rtol=1e-6)

@@ -10,7 +10,7 @@ from stable_baselines3.common.buffers import DictReplayBuffer
 from stable_baselines3.common.type_aliases import TensorDict
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_dfp.common.contract import MEASUREMENTS_KEY
+from sb3_dfp.common.contract import MEASUREMENTS_DTYPE, MEASUREMENTS_KEY
 from sb3_dfp.common.parameters import DEFAULT_FUTURE_STEPS
 
 # Rejection sampling rounds for ``min_horizon`` before giving up with an error
@@ -73,8 +73,12 @@ class MultiHorizonReplayBuffer(DictReplayBuffer):
             handle_timeout_termination=handle_timeout_termination,
         )
         # Targets only need the measurements of the next observations: drop the other arrays
-        # (their zero pages were never written, so this frees them before they cost memory)
-        self.next_observations = {MEASUREMENTS_KEY: self.next_observations[MEASUREMENTS_KEY]}
+        # (their zero pages were never written, so this frees them before they cost memory). The
+        # measurements are kept as float64 whatever their space's dtype (a float32 level of 1e7 has
+        # no digit left for a change of 0.1, an unsigned one wraps around a fall)
+        measurements_shape = self.next_observations[MEASUREMENTS_KEY].shape
+        self.observations[MEASUREMENTS_KEY] = np.zeros(measurements_shape, dtype=MEASUREMENTS_DTYPE)
+        self.next_observations = {MEASUREMENTS_KEY: np.zeros(measurements_shape, dtype=MEASUREMENTS_DTYPE)}
         self.set_targets(future_steps, min_horizon, mask_after_termination)
         # Episode bookkeeping per env, as SB3's HerReplayBuffer keeps it: for every row, how many
         # rows after it its episode's last row is (-1 while the episode is open), written when the

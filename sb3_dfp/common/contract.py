@@ -19,6 +19,12 @@ MEASUREMENTS_KEY = "measurements"
 GOAL_KEY = "goal"
 OBSERVATION_KEY = "observation"
 DFP_KEYS = (MEASUREMENTS_KEY, GOAL_KEY)
+# The info entry in which the measurement wrappers count each env's resets and steps, whoever made
+# them: a count that jumps between two of the model's own steps tells it that another caller (an
+# evaluation on the training env) moved the env, so that the stored episode must end there
+ENV_CALLS_KEY = "env_calls"
+# The measurements' dtype: targets are differences of levels, so the levels keep every digit
+MEASUREMENTS_DTYPE = np.float64
 
 _WRAP_HINT = (
     "Wrap the env with sb3_dfp.MeasurementWrapper, e.g. make_vec_env(env_id, wrapper_class=MeasurementWrapper), "

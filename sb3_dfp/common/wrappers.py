@@ -12,7 +12,16 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
-from sb3_dfp.common.contract import DFP_KEYS, GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY, check_goal, check_measurement_space
+from sb3_dfp.common.contract import (
+    DFP_KEYS,
+    ENV_CALLS_KEY,
+    GOAL_KEY,
+    MEASUREMENTS_DTYPE,
+    MEASUREMENTS_KEY,
+    OBSERVATION_KEY,
+    check_goal,
+    check_measurement_space,
+)
 from sb3_dfp.common.parameters import as_int
 
 MeasureFunction = Callable[[Any, float, dict[str, Any]], Any]
@@ -136,10 +145,13 @@ class MeasurementWrapper(gym.Wrapper):
         self.goal = check_goal(np.ones(self.n_measurements) if goal is None else goal, self.n_measurements)
         self.keep_observation = keep_observation
         self.reward_from_goal = reward_from_goal
-        self._last_measurements = np.zeros(self.n_measurements, dtype=np.float32)
+        self._last_measurements = np.zeros(self.n_measurements, dtype=MEASUREMENTS_DTYPE)
+        # Every reset and step of this env, by the model or by anyone else (ENV_CALLS_KEY)
+        self.env_calls = 0
 
-        unbounded = spaces.Box(-np.inf, np.inf, shape=(self.n_measurements,), dtype=np.float32)
-        entries: dict[str, spaces.Space] = {MEASUREMENTS_KEY: unbounded, GOAL_KEY: unbounded}
+        measurement_space = spaces.Box(-np.inf, np.inf, shape=(self.n_measurements,), dtype=MEASUREMENTS_DTYPE)
+        goal_space_box = spaces.Box(-np.inf, np.inf, shape=(self.n_measurements,), dtype=np.float32)
+        entries: dict[str, spaces.Space] = {MEASUREMENTS_KEY: measurement_space, GOAL_KEY: goal_space_box}
         if keep_observation and isinstance(env.observation_space, spaces.Dict):
             clashing = [key for key in DFP_KEYS if key in env.observation_space.spaces]
             if clashing:
@@ -172,7 +184,7 @@ class MeasurementWrapper(gym.Wrapper):
     def _measurements(self, observation: Any, reward: SupportsFloat, info: dict[str, Any]) -> np.ndarray:
         returned = self.measure(observation, float(reward), info)
         try:
-            measurements = np.asarray(returned, dtype=np.float32).reshape(-1)
+            measurements = np.asarray(returned, dtype=MEASUREMENTS_DTYPE).reshape(-1)
         except (TypeError, ValueError):
             measurements = None
         if returned is None or measurements is None or measurements.shape != (self.n_measurements,):
@@ -199,7 +211,8 @@ class MeasurementWrapper(gym.Wrapper):
         if self.goal_space is not None:
             self.goal = self._draw_goal(self.goal_space)
         self._last_measurements = self._measurements(observation, 0.0, info)
-        return self._dict_observation(observation, self._last_measurements), info
+        self.env_calls += 1
+        return self._dict_observation(observation, self._last_measurements), {**info, ENV_CALLS_KEY: self.env_calls}
 
     def step(self, action: Any) -> tuple[dict[str, Any], SupportsFloat, bool, bool, dict[str, Any]]:
         observation, reward, terminated, truncated, info = self.env.step(action)
@@ -207,6 +220,8 @@ class MeasurementWrapper(gym.Wrapper):
         if self.reward_from_goal:
             reward = float(self.goal @ (measurements - self._last_measurements))
         self._last_measurements = measurements
+        self.env_calls += 1
+        info = {**info, ENV_CALLS_KEY: self.env_calls}
         return self._dict_observation(observation, measurements), reward, terminated, truncated, info
 
 
@@ -221,13 +236,18 @@ class VecCumulativeReward(VecEnvWrapper):
     """
 
     def __init__(self, venv: VecEnv):
-        unbounded = spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32)
         observation_space = spaces.Dict(
-            {MEASUREMENTS_KEY: unbounded, GOAL_KEY: unbounded, OBSERVATION_KEY: venv.observation_space}
+            {
+                MEASUREMENTS_KEY: spaces.Box(-np.inf, np.inf, shape=(1,), dtype=MEASUREMENTS_DTYPE),
+                GOAL_KEY: spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32),
+                OBSERVATION_KEY: venv.observation_space,
+            }
         )
         super().__init__(venv, observation_space=observation_space)
-        self.episode_returns = np.zeros(self.num_envs, dtype=np.float32)
+        self.episode_returns = np.zeros(self.num_envs, dtype=MEASUREMENTS_DTYPE)
         self.goals = np.ones((self.num_envs, 1), dtype=np.float32)
+        # Per env, every reset and step, by the model or by anyone else (ENV_CALLS_KEY)
+        self.env_calls = np.zeros(self.num_envs, dtype=np.int64)
 
     def set_goal(self, goal: Sequence[float] | np.ndarray, indices: Sequence[int] | None = None) -> None:
         """
@@ -246,6 +266,7 @@ class VecCumulativeReward(VecEnvWrapper):
 
     def reset(self) -> VecEnvObs:
         self.episode_returns[:] = 0.0
+        self.env_calls += 1
         return self._dict_observation(self.venv.reset(), self.episode_returns)
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -259,10 +280,17 @@ class VecCumulativeReward(VecEnvWrapper):
                 )
                 infos[env_index]["terminal_observation"] = {key: value[0] for key, value in last.items()}
         self.episode_returns[dones] = 0.0
+        self.env_calls += 1
+        for info, calls in zip(infos, self.env_calls.tolist(), strict=True):
+            info[ENV_CALLS_KEY] = calls
+        # (the VecEnv resets an env whose episode ended: a call the next step's count includes)
+        self.env_calls[dones] += 1
         return self._dict_observation(observations, self.episode_returns), rewards, dones, infos
 
 
-def set_goal(env: gym.Env | VecEnv, goal: Sequence[float] | np.ndarray, indices: int | Sequence[int] | None = None) -> None:
+def set_goal(
+    env: gym.Env | VecEnv, goal: Sequence[float] | np.ndarray, indices: int | Sequence[int] | np.ndarray | None = None
+) -> None:
     """
     Fix the goal of a ``MeasurementWrapper`` env, or of the envs of a VecEnv (all of them, or
     ``indices``), from their next observation on. The goal is checked here first: a bad goal raised
@@ -270,11 +298,15 @@ def set_goal(env: gym.Env | VecEnv, goal: Sequence[float] | np.ndarray, indices:
 
     :param env: a gymnasium env wrapped by ``MeasurementWrapper``, or a VecEnv of them
     :param goal: one weight per measurement
-    :param indices: the VecEnv's envs to change (default: all)
+    :param indices: the VecEnv's envs to change (default: all): an index or any sequence or array of them
     """
     checked = check_goal(goal, check_measurement_space(env.observation_space))
     if isinstance(env, VecEnv):
-        indices = [indices] if isinstance(indices, int) else indices
+        if indices is not None:
+            index_array = np.asarray(indices)
+            if index_array.dtype == bool or (not np.issubdtype(index_array.dtype, np.integer) and index_array.size):
+                raise ValueError(f"set_goal's indices must be env indices (integers), got {indices!r}.")
+            indices = index_array.astype(np.int64).reshape(-1).tolist()
         outside = [index for index in indices or [] if not 0 <= index < env.num_envs]
         if outside:
             raise ValueError(f"set_goal was given env indices {outside}, outside the VecEnv's 0..{env.num_envs - 1}.")

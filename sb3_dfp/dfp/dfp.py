@@ -19,7 +19,7 @@ from stable_baselines3.common.utils import LinearSchedule, obs_as_tensor, polyak
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_dfp.common.buffers import EventReplayBuffer, MultiHorizonReplayBuffer, MultiHorizonReplayBufferSamples
-from sb3_dfp.common.contract import GOAL_KEY, MEASUREMENTS_KEY, check_dfp_env
+from sb3_dfp.common.contract import ENV_CALLS_KEY, GOAL_KEY, MEASUREMENTS_KEY, check_dfp_env
 from sb3_dfp.common.exploration import HeldRandomActions, epsilon_greedy
 from sb3_dfp.common.parameters import DEFAULT_FUTURE_STEPS, NetworkValues, as_float, as_int, check_future_steps
 from sb3_dfp.common.policies import BaseDFPPolicy
@@ -190,6 +190,8 @@ class DFP(OffPolicyAlgorithm):
         self._lr_decayed = False
         # Per env, the random actions held while collecting (exploration_max_duration > 1), made by _setup_model
         self._held_random_actions: HeldRandomActions | None = None
+        # Per env, its ENV_CALLS_KEY count as of the model's last step (None: unknown, after a reset)
+        self._env_calls_seen: np.ndarray | None = None
 
         if _init_setup_model:
             self._setup_model()
@@ -370,6 +372,7 @@ class DFP(OffPolicyAlgorithm):
             self._lr_decayed = False
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         if new_episodes:
+            self._env_calls_seen = None  # (the envs were reset: the count starts again from their first step)
             self._on_episode_end(np.arange(self.n_envs))
         return result
 
@@ -422,9 +425,26 @@ class DFP(OffPolicyAlgorithm):
         dones: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
+        if self._moved_elsewhere(infos, dones):
+            # Another caller (an evaluation on the training env) reset or stepped it since the model's last
+            # step: this transition joins two episodes. Not stored; the stored episodes end where they were
+            replay_buffer.truncate_last_trajectory()
+            self._last_obs, self._last_original_obs = new_obs, self._original_obs(new_obs)
+            self._on_episode_end(np.arange(self.n_envs))
+            return
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
         if dones.any():
             self._on_episode_end(np.flatnonzero(dones))
+
+    def _moved_elsewhere(self, infos: list[dict[str, Any]], dones: np.ndarray) -> bool:
+        """Whether an env was reset or stepped by another caller since the model's previous step (``ENV_CALLS_KEY``)."""
+        calls = np.array([info.get(ENV_CALLS_KEY, -1) for info in infos])
+        previous, self._env_calls_seen = self._env_calls_seen, calls + dones  # (an ended episode's env is reset)
+        return previous is not None and bool(((calls != previous + 1) & (calls >= 0)).any())
+
+    def _original_obs(self, new_obs: Any) -> Any:
+        """The observation as the env gave it, before ``VecNormalize`` (what the buffer stores)."""
+        return new_obs if self._vec_normalize_env is None else self._vec_normalize_env.get_original_obs()
 
     def _on_episode_end(self, env_indices: np.ndarray) -> None:
         """
@@ -570,4 +590,4 @@ class DFP(OffPolicyAlgorithm):
 
     def _excluded_save_params(self) -> list[str]:
         # What the collection keeps per episode: a loaded model starts new episodes (as SB3's load resets the env)
-        return [*super()._excluded_save_params(), "_held_random_actions"]
+        return [*super()._excluded_save_params(), "_held_random_actions", "_env_calls_seen"]

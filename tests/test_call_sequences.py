@@ -1,0 +1,254 @@
+"""
+Every sequence of the calls an SB3 user makes keeps the targets true: a stateful property test.
+
+The env is its own record: its observation names the env instance, the episode and the step, and
+its measurements are a function of those, so that the true change of the measurements between any
+two steps of a real episode is known whoever stepped the env (the model, an evaluation, a user).
+After every call, each target the buffer computes for each stored row must be that change (or be
+masked), and ``predict`` must act for the goal it is given.
+
+``CALL_SEQUENCES_EXAMPLES`` sets the number of sequences (``make call-sequences`` runs many).
+"""
+
+import itertools
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
+from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
+from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+from sb3_dfp import DFP, EnsembleDFP, MeasurementWrapper, set_goal
+from sb3_dfp.common.policies import goal_objective
+
+N_EXAMPLES = int(os.environ.get("CALL_SEQUENCES_EXAMPLES", "6"))
+# A level at which float32 has no digit left for the steps' changes of 0.1
+LEVEL = 1e7
+_instances = itertools.count(1)
+
+
+class LedgerEnv(gym.Env):
+    """Observes (instance, episode, step); episodes of 3 to 13 steps, which terminate or are truncated by episode."""
+
+    observation_space = spaces.Box(0.0, 1e6, shape=(3,), dtype=np.float32)
+    action_space = spaces.Discrete(2)
+
+    def __init__(self) -> None:
+        self.instance = next(_instances) * 1000 + os.getpid() % 1000
+        self.episode = -1
+        self.step_count = 0
+
+    def _observation(self) -> np.ndarray:
+        return np.array([self.instance, self.episode, self.step_count], dtype=np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.episode += 1
+        self.step_count = 0
+        return self._observation(), {}
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+        self.step_count += 1
+        ended = self.step_count >= episode_length(self.instance, self.episode)
+        terminated = ended and terminates(self.instance, self.episode)
+        return self._observation(), float(action), terminated, ended and not terminated, {}
+
+
+def episode_length(instance: float, episode: float) -> int:
+    return 3 + int(7 * episode + instance) % 11
+
+
+def terminates(instance: float, episode: float) -> bool:
+    return int(episode + instance) % 2 == 0
+
+
+def ledger_measurements(observation: np.ndarray, reward: float = 0.0, info: dict | None = None) -> np.ndarray:
+    """A high level that grows by 0.1 a step, and a counter that falls in every third episode."""
+    instance, episode, step = (float(value) for value in observation)
+    direction = -1.0 if int(episode) % 3 == 0 else 1.0
+    return np.array([LEVEL + 0.1 * step, instance + 10.0 * episode + direction * step])
+
+
+def ledger_env() -> gym.Env:
+    return MeasurementWrapper(LedgerEnv(), ledger_measurements, n_measurements=2, goal_space="pos-neg")
+
+
+def true_targets(observation: np.ndarray, future_steps: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The true changes at each offset from a stored observation, and whether each is known (not past a truncation)."""
+    instance, episode, step = observation
+    length = episode_length(instance, episode)
+    last = length if terminates(instance, episode) else None
+    now = ledger_measurements(observation)
+    changes, known = [], []
+    for offset in future_steps:
+        later = step + offset
+        if later > length and last is None:
+            changes.append(np.zeros(2))
+            known.append(False)
+            continue
+        changes.append(ledger_measurements(np.array([instance, episode, min(later, length)])) - now)
+        known.append(True)
+    return np.array(changes), np.array(known)
+
+
+INDEX_FORMS = st.sampled_from(["none", "int", "numpy int", "list", "array", "empty array", "range"])
+
+
+def index_form(form: str, n_envs: int) -> Any:
+    return {
+        "none": None,
+        "int": n_envs - 1,
+        "numpy int": np.int64(0),
+        "list": list(range(n_envs)),
+        "array": np.flatnonzero(np.ones(n_envs)),
+        "empty array": np.flatnonzero(np.zeros(n_envs)),
+        "range": range(n_envs),
+    }[form]
+
+
+class CallSequences(RuleBasedStateMachine):
+    def __init__(self) -> None:
+        super().__init__()
+        self.folder = Path(tempfile.mkdtemp())
+        self.envs: list[Any] = []
+
+    def make_env(self) -> Any:
+        env = make_vec_env(ledger_env, n_envs=self.n_envs, vec_env_cls=self.vec_env_cls, **self.vec_env_kwargs)
+        self.envs.append(env)
+        return env
+
+    @property
+    def training_env_started(self) -> bool:
+        """Whether the training env was reset (SB3's envs refuse a step before)."""
+        return self.model.get_env() is not self.envs[-1] or self.model._last_obs is not None
+
+    @initialize(
+        algorithm=st.sampled_from([DFP, EnsembleDFP]),
+        n_envs=st.sampled_from([1, 2]),
+        subprocesses=st.booleans(),
+        seed=st.integers(0, 3),
+    )
+    def make_model(self, algorithm: type[DFP], n_envs: int, subprocesses: bool, seed: int) -> None:
+        self.n_envs = n_envs
+        self.vec_env_cls = SubprocVecEnv if subprocesses else DummyVecEnv
+        self.vec_env_kwargs = dict(vec_env_kwargs=dict(start_method="fork")) if subprocesses else {}
+        small_net = dict(measurement_arch=[8], goal_arch=[8], perception_arch=[8], stream_arch=[8])
+        self.model = algorithm(
+            "MlpPolicy",
+            self.make_env(),
+            buffer_size=60 * n_envs,  # (it wraps around within a sequence)
+            learning_starts=10,
+            batch_size=8,
+            measurement_scales=[1.0, 10.0],
+            policy_kwargs=small_net,
+            seed=seed,
+        )
+        self.saved = False
+
+    @rule(steps=st.integers(1, 60), continued=st.booleans())
+    def learn(self, steps: int, continued: bool) -> None:
+        self.model.learn(steps, reset_num_timesteps=not continued)
+
+    @rule(episodes=st.integers(1, 2))
+    def evaluate_on_the_training_env(self, episodes: int) -> None:
+        evaluate_policy(self.model, self.model.get_env(), n_eval_episodes=episodes)
+
+    @rule(steps=st.integers(10, 50), own_env=st.booleans())
+    def learn_with_an_eval_callback(self, steps: int, own_env: bool) -> None:
+        eval_env = self.make_env() if own_env else self.model.get_env()
+        callback = EvalCallback(eval_env, eval_freq=5, n_eval_episodes=1, verbose=0)
+        self.model.learn(steps, callback=callback, reset_num_timesteps=False)
+
+    @rule(reset=st.booleans(), steps=st.integers(0, 5))
+    def step_the_training_env_by_hand(self, reset: bool, steps: int) -> None:
+        env = self.model.get_env()
+        if reset or not self.training_env_started:
+            env.reset()
+        for _ in range(steps):
+            env.step(np.random.randint(2, size=self.n_envs))
+
+    @rule(goal=st.lists(st.floats(-1.0, 1.0), min_size=2, max_size=2), form=INDEX_FORMS)
+    def set_a_goal(self, goal: list[float], form: str) -> None:
+        set_goal(self.model.get_env(), goal, indices=index_form(form, self.n_envs))
+
+    @rule(with_buffer=st.booleans())
+    def save_and_load(self, with_buffer: bool) -> None:
+        path = self.folder / "model.zip"
+        self.model.save(path)
+        self.saved = True
+        if with_buffer:
+            self.model.save_replay_buffer(self.folder / "buffer.pkl")
+        self.model = type(self.model).load(path, env=self.model.get_env())
+        if with_buffer:
+            self.model.load_replay_buffer(self.folder / "buffer.pkl")
+
+    @rule()
+    def set_a_new_env(self) -> None:
+        self.model.set_env(self.make_env())
+
+    @rule()
+    def set_saved_parameters(self) -> None:
+        if self.saved:
+            self.model.set_parameters(self.folder / "model.zip")
+
+    @invariant()
+    def targets_are_true_changes(self) -> None:
+        buffer = self.model.replay_buffer
+        if buffer is None or buffer.size() == 0:
+            return
+        rows, env_indices = np.divmod(np.arange(buffer.size() * buffer.n_envs), buffer.n_envs)
+        samples = buffer._get_samples(rows, env_indices, *buffer._find_episode_end(rows, env_indices))
+        targets, masks = samples.targets.numpy(), samples.target_mask.numpy()
+        observations = samples.observations["observation"].numpy()
+        for observation, target, mask in zip(observations, targets, masks, strict=True):
+            expected, known = true_targets(observation, self.model.future_steps)
+            assert not (mask & ~known).any(), f"a target past a truncation is unmasked at {observation}"
+            np.testing.assert_allclose(target[mask], expected[mask], rtol=0, atol=1e-3, err_msg=f"row {observation}")
+
+    @invariant()
+    def predict_acts_for_the_goal(self) -> None:
+        observation = {
+            "measurements": np.array([[LEVEL, 5.0], [LEVEL + 1.0, -3.0]]),
+            "goal": np.array([[1.0, -1.0], [-0.5, 1.0]], dtype=np.float32),
+            "observation": np.array([[1001, 2, 3], [1001, 4, 0]], dtype=np.float32),
+        }
+        saved_rate, self.model.exploration_rate = self.model.exploration_rate, 0.0
+        try:
+            greedy = self.model.predict(observation, deterministic=True)[0]
+            default = self.model.predict(observation)[0]
+        finally:
+            self.model.exploration_rate = saved_rate
+        np.testing.assert_array_equal(default, greedy)
+        predictions = self.model.predict_future(observation)
+        import torch as th
+
+        objective = goal_objective(
+            th.as_tensor(predictions / np.asarray(self.model.measurement_scales)),
+            th.as_tensor(observation["goal"]),
+            self.model.policy.temporal_coefficients.double(),
+        ).numpy()
+        ranked = np.sort(objective, axis=1)
+        clear = ranked[:, -1] - ranked[:, -2] > 1e-4 * np.abs(ranked).max()
+        np.testing.assert_array_equal(greedy[clear], objective.argmax(axis=1)[clear])
+
+    def teardown(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
+CallSequences.TestCase.settings = settings(
+    max_examples=N_EXAMPLES,
+    stateful_step_count=8,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+test_call_sequences = CallSequences.TestCase
