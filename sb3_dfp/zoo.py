@@ -10,6 +10,37 @@ installed with the package), so the zoo's own commands work unchanged::
 The explicit route, which needs no startup hook, is the zoo's recipe for outside algorithms::
 
     python -m sb3_dfp.zoo train --algo dfp --env MountainCar-v0
+
+Everything :func:`register` changes in the zoo (rl_zoo3 2.9), once however often it is called:
+
+==================================================  ========  ==================================================
+rl_zoo3                                             how       what and why
+==================================================  ========  ==================================================
+``utils.ALGOS``                                     added     ``dfp``, ``ensemble_dfp``: the ``--algo`` choices
+``hyperparams_opt.HYPERPARAMS_SAMPLER``             added     :func:`sample_dfp_params`,
+                                                              :func:`sample_ensemble_dfp_params`
+``hyperparams_opt.HYPERPARAMS_CONVERTER``           added     :func:`convert_dfp_params` (both): ``--trial-id``
+``ExperimentManager.__init__``                      replaced  no ``--conf-file``: our ``hyperparams/<algo>.yml``
+                                                              (the zoo looks inside rl_zoo3 only)
+``ExperimentManager._preprocess_hyperparams``       replaced  the evaluation env gets the entry's ``env_kwargs``;
+                                                              a reloaded trial's layer sizes go over the entry's
+                                                              ``policy_kwargs``
+``ExperimentManager.objective``                     replaced  the run's ``policy_kwargs`` reach the sampler, as
+                                                              a user attribute of the trial (all it is given)
+``ExperimentManager.load_trial``                    replaced  a trial's layer sizes come back beside the entry's
+                                                              ``policy_kwargs``, not in their place
+``ExperimentManager.hyperparameters_optimization``  replaced  a database URL becomes a :class:`HeartbeatStorage`;
+                                                              dead workers' trials are failed before counting
+==================================================  ========  ==================================================
+
+Each replacement calls the zoo's own method and changes nothing for the zoo's algorithms (DQN,
+PPO...); its factory below names the rl_zoo3 behaviour it works around and the upstream fix.
+
+The ``policy_kwargs`` of a trial, in ``-optimize`` and in its ``--trial-id`` reload alike: the
+entry's (or ``-params policy_kwargs:...`` in their place, the zoo's rule for any ``-params`` key),
+then the sampled layer sizes key by key on top (the zoo's rule too: tuned values override the
+defaults), ``net_arch`` and ``stream_arch`` counting as one key. An entry key that should stay
+under ``-params`` must be repeated there: ``policy_kwargs:"dict(net_arch=[32], goal_direction_input=True)"``.
 """
 
 import functools
@@ -17,9 +48,9 @@ import importlib
 import inspect
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
-from unittest import mock
 
 import optuna
 
@@ -35,6 +66,12 @@ NET_ARCHS: dict[str, dict[str, list[int]]] = {
     "thesis": {},
     "wide": dict(measurement_arch=[128, 128], goal_arch=[128, 128], stream_arch=[1024]),
 }
+# DFP's policy takes net_arch as SB3's name for stream_arch (and refuses both at different sizes)
+SAME_LAYERS = {"net_arch": "stream_arch", "stream_arch": "net_arch"}
+# The trial's user attribute that carries the run's policy_kwargs from the objective to the sampler
+RUN_POLICY_KWARGS = "run_policy_kwargs"
+# The hyperparameter under which a reloaded trial's layer sizes wait, beside the entry's policy_kwargs
+TRIAL_POLICY_KWARGS = "trial_policy_kwargs"
 ZOO_COMMANDS = ("train", "enjoy", "record_video")
 # A distributed study's workers record a heartbeat this often (seconds); a RUNNING trial whose
 # worker stopped beating for twice as long is failed and retried (up to MAX_TRIAL_RETRIES times)
@@ -49,27 +86,41 @@ def hyperparams_path(algo: str) -> Path:
     return folder / f"{algo}.yml"
 
 
+def merge_policy_kwargs(under: dict[str, Any] | None, over: dict[str, Any]) -> dict[str, Any]:
+    """
+    ``over``'s policy keyword arguments on top of ``under``'s, ``net_arch`` and ``stream_arch`` as one key.
+
+    :param under: the keyword arguments that ``over`` overrides (none: ``None``)
+    :param over: the keyword arguments that win
+    """
+    kept = {key: value for key, value in (under or {}).items() if key not in over and SAME_LAYERS.get(key) not in over}
+    return {**kept, **over}
+
+
 def convert_dfp_params(sampled_params: dict[str, Any], entry_policy_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
     """
     Turn the raw parameters of a trial (as Optuna stores them) into DFP's keyword arguments.
 
-    :param entry_policy_kwargs: the entry's own ``policy_kwargs``, under the sampled layer sizes
+    :param sampled_params: the trial's parameters
+    :param entry_policy_kwargs: the run's ``policy_kwargs``, under the sampled layer sizes
     """
     hyperparams = dict(sampled_params)
     hyperparams["batch_size"] = 2 ** hyperparams.pop("batch_size_pow")
     hyperparams["gradient_steps"] = max(hyperparams["train_freq"] // hyperparams.pop("subsample_steps"), 1)
-    hyperparams["policy_kwargs"] = {**(entry_policy_kwargs or {}), **NET_ARCHS[hyperparams.pop("net_arch")]}
+    hyperparams["policy_kwargs"] = merge_policy_kwargs(entry_policy_kwargs, NET_ARCHS[hyperparams.pop("net_arch")])
     return hyperparams
 
 
-def sample_dfp_params(
-    trial: optuna.Trial,
-    n_actions: int,
-    n_envs: int,
-    additional_args: dict[str, Any],
-    entry_policy_kwargs: dict[str, Any] | None = None,
-) -> dict[str, Any]:
-    """Optuna sampler for DFP: learning rate, batch and buffer sizes, replay, exploration, targets, objective, layers."""
+def sample_dfp_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]) -> dict[str, Any]:
+    """
+    Optuna sampler for DFP: learning rate, batch and buffer sizes, replay, exploration, targets, objective, layers.
+    The layer sizes go on top of the run's ``policy_kwargs``, which the zoo's objective left on the trial.
+
+    :param trial: the trial to sample
+    :param n_actions: unused (the zoo's action-noise size)
+    :param n_envs: unused (the number of training envs)
+    :param additional_args: unused (the zoo's replay-buffer details)
+    """
     raw = {
         "learning_rate": trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True),
         "batch_size_pow": trial.suggest_int("batch_size_pow", 5, 8),
@@ -83,21 +134,22 @@ def sample_dfp_params(
         "temporal_coefficients": trial.suggest_categorical("temporal_coefficients", list(TEMPORAL_PRESETS)),
         "net_arch": trial.suggest_categorical("net_arch", list(NET_ARCHS)),
     }
-    return convert_dfp_params(raw, entry_policy_kwargs)
+    return convert_dfp_params(raw, trial.user_attrs.get(RUN_POLICY_KWARGS))
 
 
 def sample_ensemble_dfp_params(
-    trial: optuna.Trial,
-    n_actions: int,
-    n_envs: int,
-    additional_args: dict[str, Any],
-    entry_policy_kwargs: dict[str, Any] | None = None,
+    trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]
 ) -> dict[str, Any]:
     """
     Optuna sampler for EnsembleDFP: DFP's parameters, the ensemble size, v_l, and how the training
     balances exploring by uncertainty with acting for the goal.
+
+    :param trial: the trial to sample
+    :param n_actions: unused (the zoo's action-noise size)
+    :param n_envs: unused (the number of training envs)
+    :param additional_args: unused (the zoo's replay-buffer details)
     """
-    hyperparams = sample_dfp_params(trial, n_actions, n_envs, additional_args, entry_policy_kwargs)
+    hyperparams = sample_dfp_params(trial, n_actions, n_envs, additional_args)
     hyperparams["ensemble_size"] = trial.suggest_categorical("ensemble_size", [3, 5, 8])
     hyperparams["min_prediction_scale"] = trial.suggest_float("min_prediction_scale", 0.005, 0.5, log=True)
     hyperparams["goal_directed_probability"] = trial.suggest_categorical("goal_directed_probability", [0.0, 0.25, 0.5, 0.75])
@@ -108,26 +160,58 @@ def sample_ensemble_dfp_params(
 SAMPLERS = {"dfp": sample_dfp_params, "ensemble_dfp": sample_ensemble_dfp_params}
 
 
-def _with_entry_eval_env_kwargs(original_preprocess: Any) -> Any:
+class HeartbeatStorage(optuna.storages.RDBStorage):
     """
-    ``ExperimentManager._preprocess_hyperparams`` for DFP and EnsembleDFP: the evaluation env takes the
-    entry's ``env_kwargs`` as the training env does (rl_zoo3 2.9 gives it only the command line's, so an
-    entry that draws goals would be evaluated on the env's default goal), unless ``--eval-env-kwargs`` is given.
+    An RDB storage (PostgreSQL, MySQL, SQLite URL) whose workers record heartbeats, so that the
+    trial of a killed worker is failed and run again instead of staying RUNNING for ever.
+
+    :param url: the database URL, as given to ``--storage``
     """
 
-    @functools.wraps(original_preprocess)
-    def preprocess(self: Any, hyperparams: dict[str, Any]) -> Any:
-        processed = original_preprocess(self, hyperparams)
-        if self.algo in ALGORITHMS and self._eval_env_kwargs_args is None:
-            self.eval_env_kwargs = self.env_kwargs
-        return processed
+    def __init__(self, url: str) -> None:
+        super().__init__(
+            url,
+            heartbeat_interval=HEARTBEAT_INTERVAL,
+            grace_period=2 * HEARTBEAT_INTERVAL,
+            failed_trial_callback=optuna.storages.RetryFailedTrialCallback(max_retry=MAX_TRIAL_RETRIES),
+        )
 
-    preprocess.sb3_dfp_eval_env_kwargs = True  # type: ignore[attr-defined]
-    return preprocess
+    def endswith(self, suffix: str) -> bool:
+        """
+        Whether the URL ends with ``suffix``: rl_zoo3 2.9 takes ``--storage`` for a string, and a
+        journal file for one that ends with ``.log``, before it hands the storage to Optuna.
+
+        :param suffix: the ending to test
+        """
+        return self.url.endswith(suffix)
 
 
-def _with_default_config(original_init: Any) -> Any:
-    """Make ``ExperimentManager`` read our hyperparameter file when no ``--conf-file`` is given."""
+def fail_stale_trials(storage: HeartbeatStorage, study_name: str) -> None:
+    """
+    Fail (and queue again) the trials of the study whose workers stopped beating, if the study exists.
+
+    :param storage: the study's storage
+    :param study_name: the study's name
+    """
+    try:
+        study = optuna.load_study(study_name=study_name, storage=storage)
+    except KeyError:  # a study not created yet has no trials
+        return
+    optuna.storages.fail_stale_trials(study)
+
+
+# The replaced ExperimentManager methods. Each factory takes the zoo's method and returns the
+# replacement, which calls it and changes nothing for the zoo's own algorithms.
+
+
+def _with_default_config(original_init: Callable[..., None]) -> Callable[..., None]:
+    """
+    ``ExperimentManager.__init__``: with no ``--conf-file``, our ``hyperparams/<algo>.yml``.
+    rl_zoo3 2.9's ``__init__`` looks for ``hyperparams/<algo>.yml`` inside the rl_zoo3 package.
+    upstream: an entry point group for outside algorithms, giving their default file.
+
+    :param original_init: the zoo's method
+    """
     signature = inspect.signature(original_init)
 
     @functools.wraps(original_init)
@@ -137,59 +221,127 @@ def _with_default_config(original_init: Any) -> Any:
             arguments.arguments["config"] = str(hyperparams_path(arguments.arguments["algo"]))
         original_init(*arguments.args, **arguments.kwargs)
 
-    init.sb3_dfp_default_config = True  # type: ignore[attr-defined]
     return init
 
 
-def heartbeat_storage(url: str) -> optuna.storages.RDBStorage:
+def _preprocess_for_dfp(original_preprocess: Callable[..., Any]) -> Callable[..., Any]:
     """
-    An RDB storage (PostgreSQL, MySQL, SQLite URL) whose workers record heartbeats, so that the
-    trial of a killed worker is failed and run again instead of staying RUNNING for ever.
+    ``ExperimentManager._preprocess_hyperparams``, for DFP and EnsembleDFP:
+
+    - the evaluation env takes the entry's ``env_kwargs`` as the training env does, unless
+      ``--eval-env-kwargs`` is given. rl_zoo3 2.9's ``read_hyperparameters`` gives it the entry's
+      only when ``--env-kwargs`` is given too, so an entry that draws goals was evaluated on the
+      env's default goal.
+      upstream: copy the final ``env_kwargs`` to the evaluation env whenever ``--eval-env-kwargs`` is absent.
+    - a reloaded trial's layer sizes (:data:`TRIAL_POLICY_KWARGS`, from :func:`_load_trial_for_dfp`)
+      go on top of the entry's ``policy_kwargs``, as in the trial; only here are both evaluated
+      (the zoo reads ``policy_kwargs`` given as a string in this method).
+
+    :param original_preprocess: the zoo's method
     """
-    return optuna.storages.RDBStorage(
-        url,
-        heartbeat_interval=HEARTBEAT_INTERVAL,
-        grace_period=2 * HEARTBEAT_INTERVAL,
-        failed_trial_callback=optuna.storages.RetryFailedTrialCallback(max_retry=MAX_TRIAL_RETRIES),
-    )
+
+    @functools.wraps(original_preprocess)
+    def preprocess(self: Any, hyperparams: dict[str, Any]) -> Any:
+        if self.algo not in ALGORITHMS:
+            return original_preprocess(self, hyperparams)
+        processed, *wrappers_and_callbacks = original_preprocess(self, hyperparams)
+        if TRIAL_POLICY_KWARGS in processed:
+            trial_policy_kwargs = processed.pop(TRIAL_POLICY_KWARGS)
+            processed["policy_kwargs"] = merge_policy_kwargs(processed.get("policy_kwargs"), trial_policy_kwargs)
+        if self._eval_env_kwargs_args is None:
+            self.eval_env_kwargs = self.env_kwargs
+        return (processed, *wrappers_and_callbacks)
+
+    return preprocess
 
 
-def _for_dfp_studies(original_optimization: Any) -> Any:
+def _objective_for_dfp(original_objective: Callable[..., float]) -> Callable[..., float]:
     """
-    ``ExperimentManager.hyperparameters_optimization`` for DFP and EnsembleDFP (other algorithms run
-    as the zoo has them): the sampled layer sizes go on top of the entry's ``policy_kwargs`` (the
-    zoo replaces them, dropping e.g. ``goal_direction_input``), and an RDB URL (the zoo passes it
-    on as a string) gets a heartbeat storage, whose stale trials are failed before the zoo counts
-    the trials left to run (``--max-total-trials`` counts RUNNING ones).
+    ``ExperimentManager.objective``, for DFP and EnsembleDFP: the trial carries the run's
+    ``policy_kwargs`` (:data:`RUN_POLICY_KWARGS`) to the sampler, which puts the sampled layer
+    sizes on top. rl_zoo3 2.9's ``objective`` calls a sampler with the trial alone (no run
+    hyperparameters) and puts its ``policy_kwargs`` in place of the entry's (``dict.update``), which
+    dropped e.g. ``goal_direction_input``.
+    upstream: merge the sampled ``policy_kwargs`` into the run's, or pass the run's to the sampler.
+
+    :param original_objective: the zoo's method
+    """
+
+    @functools.wraps(original_objective)
+    def objective(self: Any, trial: optuna.Trial) -> float:
+        if self.algo in ALGORITHMS:
+            policy_kwargs = self._hyperparams.get("policy_kwargs") or {}
+            try:
+                trial.set_user_attr(RUN_POLICY_KWARGS, policy_kwargs)
+            except TypeError as error:  # a journal file or a database stores JSON
+                raise ValueError(
+                    f"The study's storage keeps a trial's attributes as JSON, and policy_kwargs={policy_kwargs!r} "
+                    "are not: tune without --storage, or with JSON values only (lists, numbers, strings)."
+                ) from error
+        return original_objective(self, trial)
+
+    return objective
+
+
+def _load_trial_for_dfp(original_load_trial: Callable[..., dict[str, Any]]) -> Callable[..., dict[str, Any]]:
+    """
+    ``ExperimentManager.load_trial``, for DFP and EnsembleDFP: the converted trial's
+    ``policy_kwargs`` (its layer sizes) come back as :data:`TRIAL_POLICY_KWARGS`, which
+    :func:`_preprocess_for_dfp` puts on top of the entry's. rl_zoo3 2.9's ``read_hyperparameters``
+    puts the trial over the entry with ``dict.update``, so ``--trial-id`` trained the sampled layer
+    sizes without the entry's ``policy_kwargs`` (no ``goal_direction_input``): another network than the trial's.
+    upstream: merge a trial's ``policy_kwargs`` into the entry's in ``read_hyperparameters``.
+
+    :param original_load_trial: the zoo's method
+    """
+
+    @functools.wraps(original_load_trial)
+    def load_trial(
+        self: Any, storage: str, study_name: str, trial_id: int | None = None, convert: bool = True
+    ) -> dict[str, Any]:
+        hyperparams = original_load_trial(self, storage, study_name, trial_id, convert)
+        if self.algo in ALGORITHMS and convert:
+            hyperparams[TRIAL_POLICY_KWARGS] = hyperparams.pop("policy_kwargs")
+        return hyperparams
+
+    return load_trial
+
+
+def _optimization_for_dfp(original_optimization: Callable[..., None]) -> Callable[..., None]:
+    """
+    ``ExperimentManager.hyperparameters_optimization``, for the named studies of DFP and
+    EnsembleDFP on a database: the ``--storage`` URL becomes a :class:`HeartbeatStorage`, and the
+    trials of dead workers are failed (and queued again) first. rl_zoo3 2.9 hands the URL string to
+    ``optuna.create_study`` (no heartbeat: a killed worker's trial stays RUNNING), then counts
+    RUNNING trials towards ``--max-total-trials`` before any trial starts (when Optuna would fail
+    the stale ones).
+    upstream: a storage factory the zoo calls (or heartbeat options on the command line).
+
+    :param original_optimization: the zoo's method
     """
 
     @functools.wraps(original_optimization)
     def optimization(self: Any) -> None:
-        if self.algo not in ALGORITHMS:
-            return original_optimization(self)
-        import rl_zoo3.hyperparams_opt
+        database = isinstance(self.storage, str) and not self.storage.endswith(".log")
+        if self.algo in ALGORITHMS and database and self.study_name is not None:
+            self.storage = HeartbeatStorage(self.storage)
+            fail_stale_trials(self.storage, self.study_name)
+        return original_optimization(self)
 
-        sampler = functools.partial(SAMPLERS[self.algo], entry_policy_kwargs=self._hyperparams.get("policy_kwargs"))
-        with mock.patch.dict(rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER, {self.algo: sampler}):
-            if self.storage is None or self.storage.endswith(".log"):
-                return original_optimization(self)
-            storage = heartbeat_storage(self.storage)
-            create_study = optuna.create_study
-
-            def create_study_with_heartbeat(*args: Any, **kwargs: Any) -> optuna.Study:
-                study = create_study(*args, **{**kwargs, "storage": storage})
-                optuna.storages.fail_stale_trials(study)
-                return study
-
-            with mock.patch.object(optuna, "create_study", create_study_with_heartbeat):
-                return original_optimization(self)
-
-    optimization.sb3_dfp_studies = True  # type: ignore[attr-defined]
     return optimization
 
 
+REPLACED_METHODS: dict[str, Callable[[Any], Any]] = {
+    "__init__": _with_default_config,
+    "_preprocess_hyperparams": _preprocess_for_dfp,
+    "objective": _objective_for_dfp,
+    "load_trial": _load_trial_for_dfp,
+    "hyperparameters_optimization": _optimization_for_dfp,
+}
+
+
 def register() -> None:
-    """Register DFP and EnsembleDFP with the RL Zoo: algorithms, Optuna samplers and converters, hyperparameter files."""
+    """Register DFP and EnsembleDFP with the RL Zoo: every change is listed at the top of :mod:`sb3_dfp.zoo`."""
     import rl_zoo3.exp_manager
     import rl_zoo3.hyperparams_opt
     import rl_zoo3.utils
@@ -198,12 +350,13 @@ def register() -> None:
     rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER.update(SAMPLERS)
     rl_zoo3.hyperparams_opt.HYPERPARAMS_CONVERTER.update(dfp=convert_dfp_params, ensemble_dfp=convert_dfp_params)
     manager = rl_zoo3.exp_manager.ExperimentManager
-    if not getattr(manager.__init__, "sb3_dfp_default_config", False):
-        manager.__init__ = _with_default_config(manager.__init__)  # type: ignore[method-assign]
-    if not getattr(manager._preprocess_hyperparams, "sb3_dfp_eval_env_kwargs", False):
-        manager._preprocess_hyperparams = _with_entry_eval_env_kwargs(manager._preprocess_hyperparams)  # type: ignore[method-assign]
-    if not getattr(manager.hyperparameters_optimization, "sb3_dfp_studies", False):
-        manager.hyperparameters_optimization = _for_dfp_studies(manager.hyperparameters_optimization)  # type: ignore[method-assign]
+    for name, replacement in REPLACED_METHODS.items():
+        original = getattr(manager, name)
+        # A second call replaces nothing twice
+        if not getattr(original, "sb3_dfp_replacement", False):
+            replaced = replacement(original)
+            replaced.sb3_dfp_replacement = True
+            setattr(manager, name, replaced)
 
 
 def main() -> None:

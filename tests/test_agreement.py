@@ -2,7 +2,6 @@
 
 import sys
 from pathlib import Path
-from types import SimpleNamespace
 
 import gymnasium as gym
 import numpy as np
@@ -159,28 +158,6 @@ def test_load_makes_the_env_from_its_id(tmp_path):
     model = DFP.load(tmp_path / "model.zip", env="CartPole-v1")
     assert model.get_env().observation_space["measurements"].shape == (1,)
     model.learn(100)
-
-
-def test_the_heartbeat_is_for_dfp_studies_only(monkeypatch):
-    def no_heartbeat(url):
-        raise AssertionError("the heartbeat storage was made")
-
-    monkeypatch.setattr(dfp_zoo, "heartbeat_storage", no_heartbeat)
-    optimization = dfp_zoo._for_dfp_studies(lambda manager: "the zoo's own")
-    assert optimization(SimpleNamespace(algo="dqn", storage="postgresql://localhost/test")) == "the zoo's own"
-    with pytest.raises(AssertionError, match="heartbeat storage was made"):
-        optimization(SimpleNamespace(algo="dfp", storage="postgresql://localhost/test", _hyperparams={}))
-
-
-def test_other_algorithms_learning_rates_stay_the_zoos():
-    from rl_zoo3.exp_manager import ExperimentManager
-
-    dfp_zoo.register()
-    manager = ExperimentManager.__new__(ExperimentManager)
-    manager.algo, manager.verbose = "dqn", 0
-    # The zoo reads a string learning rate as a schedule name ("lin_1e-4"); sb3-dfp does not change that for DQN
-    with pytest.raises(ValueError):
-        manager._preprocess_hyperparams({"learning_rate": "1e-4"})
 
 
 def test_registering_leaves_the_zoos_command_line_as_given(monkeypatch):
@@ -350,14 +327,6 @@ def test_set_goal_takes_an_index_and_checks_the_range():
 def test_the_learning_rate_is_not_an_optimizer_kwarg():
     with pytest.raises(ValueError, match="give the algorithm's learning_rate"):
         DFP("MlpPolicy", cart_pole_env(), **{**SMALL, "policy_kwargs": dict(optimizer_kwargs=dict(lr=0.1))})
-
-
-def test_the_sampled_layers_keep_the_entrys_policy_kwargs():
-    import optuna
-
-    trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0)).ask()
-    sampled = dfp_zoo.sample_dfp_params(trial, 3, 1, {}, entry_policy_kwargs=dict(goal_direction_input=True))
-    assert sampled["policy_kwargs"]["goal_direction_input"] is True and "stream_arch" in sampled["policy_kwargs"]
 
 
 def test_the_picture_env_of_mountain_car_is_its_entrys():

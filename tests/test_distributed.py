@@ -14,7 +14,7 @@ from conftest import FAST_ZOO, run, throwaway_postgres_server, zoo
 from optuna.storages import RetryFailedTrialCallback
 from optuna.trial import TrialState
 
-from sb3_dfp.zoo import convert_dfp_params
+from sb3_dfp.zoo import RUN_POLICY_KWARGS, TRIAL_POLICY_KWARGS, convert_dfp_params
 
 pytestmark = pytest.mark.integration
 
@@ -45,7 +45,10 @@ def test_two_workers_share_a_postgresql_study(tmp_path, postgres_url):
         from rl_zoo3.exp_manager import ExperimentManager
 
         best = ExperimentManager.load_trial(SimpleNamespace(algo="dfp"), POSTGRES, study_name)  # type: ignore[arg-type]
-        assert best == convert_dfp_params(loaded.best_trial.params)
+        # (its layer sizes beside the entry's policy_kwargs, which CartPole's entry does not have)
+        assert loaded.best_trial.user_attrs[RUN_POLICY_KWARGS] == {}
+        trial_policy_kwargs = best.pop(TRIAL_POLICY_KWARGS)
+        assert {**best, "policy_kwargs": trial_policy_kwargs} == convert_dfp_params(loaded.best_trial.params)
         # and on the command line (rl_zoo3 2.9 ignores --trial-id 0: its check is a truth test)
         index = loaded.trials.index(loaded.best_trial) or 1
         trial = ["--trial-id", str(index)]

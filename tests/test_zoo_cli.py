@@ -13,7 +13,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import load_results
 
 from sb3_dfp import DFP, EnsembleDFP
-from sb3_dfp.zoo import hyperparams_path
+from sb3_dfp.zoo import ALGORITHMS, NET_ARCHS, hyperparams_path
 
 pytestmark = pytest.mark.integration
 
@@ -81,16 +81,50 @@ def test_ensemble_train_and_the_explicit_route(tmp_path):
     assert "Saving to logs/dfp/MiniGridDFP-Small-v0_1" in run([*command, *FAST_ZOO], tmp_path)
 
 
+# A study of two random trials in a journal file, each evaluated once at its end (seeded, so that
+# the sampled trials, and the tests' time, repeat)
+STUDY = ["--storage", "study.log", "--study-name", "study"]
+OPTIMIZE = ["-optimize", "--n-trials", "2", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1", "--seed", "0"]
+
+
+def journal_study(path: Path) -> optuna.Study:
+    """The study that the zoo's -optimize wrote to the journal file ``path``."""
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path)))
+    return optuna.load_study(study_name="study", storage=storage)
+
+
 @pytest.mark.parametrize("algo", ["dfp", "ensemble_dfp"])
 def test_optimize_and_reload_a_trial(algo, tmp_path):
-    study = ["--storage", "study.log", "--study-name", "study"]
-    optimize = ["-optimize", "--n-trials", "2", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1"]
-    optimize += ["--seed", "0"]  # seeded, so that the sampled trials (and the test's time) repeat
-    zoo("train", "--algo", algo, "--env", "CartPole-v1", "-n", "1200", *optimize, *study, *FAST_ZOO, folder=tmp_path)
-    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "study.log")))
-    trials = optuna.load_study(study_name="study", storage=storage).trials
+    # The zoo's own tests give every algorithm this: DFP takes net_arch for stream_arch
+    small = ["-params", "policy_kwargs:dict(net_arch=[32])"]
+    zoo("train", "--algo", algo, "--env", "CartPole-v1", "-n", "1200", *OPTIMIZE, *STUDY, *small, *FAST_ZOO, folder=tmp_path)
+    trials = journal_study(tmp_path / "study.log").trials
     assert [trial.state for trial in trials] == [optuna.trial.TrialState.COMPLETE] * 2
     output = zoo(
-        "train", "--algo", algo, "--env", "CartPole-v1", "-n", "500", *study, "--trial-id", "1", *FAST_ZOO, folder=tmp_path
-    )
+        "train", "--algo", algo, "--env", "CartPole-v1", "-n", "500", *STUDY, "--trial-id", "1", *small, *FAST_ZOO,
+        folder=tmp_path,
+    )  # fmt: skip
     assert "Loading from Optuna study" in output
+    # The trial's sampled stream sizes, or -params' where it sampled DFP's defaults
+    model = ALGORITHMS[algo].load(tmp_path / "logs" / algo / "CartPole-v1_2" / "CartPole-v1.zip")
+    assert model.policy.stream_arch == NET_ARCHS[trials[1].params["net_arch"]].get("stream_arch", [32])
+
+
+def test_a_reloaded_trial_trains_the_trials_network(tmp_path):
+    # The medium map's entry reads the goal's direction (policy_kwargs: goal_direction_input); each
+    # trial's model is kept (--optimization-log-path) to compare with the reload
+    env = ["--algo", "dfp", "--env", "MiniGridDFP-Medium-v0", "-n", "300"]
+    zoo("train", *env, *OPTIMIZE, "--optimization-log-path", "trials", *STUDY, *FAST_ZOO, folder=tmp_path)
+    trial = journal_study(tmp_path / "study.log").trials[1]
+    # (seeded: a sampled size, not DFP's default, so that the reload cannot match it by chance)
+    assert trial.params["net_arch"] == "small"
+    zoo("train", *env, *STUDY, "--trial-id", "1", *FAST_ZOO, folder=tmp_path)
+    trained = DFP.load(tmp_path / "trials" / "trial_1" / "best_model.zip")
+    reloaded = DFP.load(tmp_path / "logs" / "dfp" / "MiniGridDFP-Medium-v0_2" / "MiniGridDFP-Medium-v0.zip")
+    layers = dict(measurement_arch=[64, 64], goal_arch=[64, 64], stream_arch=[128])
+    for model in (trained, reloaded):
+        assert model.policy_kwargs == {"goal_direction_input": True, **layers}
+        assert model.policy.goal_direction_input and model.policy.stream_arch == [128]
+        assert model.policy.measurement_arch == model.policy.goal_arch == [64, 64]
+    assert reloaded.lr_schedule(1.0) == pytest.approx(trial.params["learning_rate"])
+    assert reloaded.batch_size == 2 ** trial.params["batch_size_pow"]
