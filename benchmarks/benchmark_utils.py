@@ -75,9 +75,13 @@ def make_env(
     )
 
 
+# The greedy test episodes' seed: the same for every model, so that models compare on the same starts
+GOAL_TEST_SEED = 10_000
+
+
 def goal_test_env(entry: dict[str, Any], env_id: str, goal: list[float]) -> VecEnv:
-    """The greedy test episodes' env: ``goal`` fixed, one seed for every model, so models compare on the same starts."""
-    return make_env(entry, env_id, seed=10_000, goal=goal, goal_space=None)
+    """The greedy test episodes' env: ``goal`` fixed, seeded with ``GOAL_TEST_SEED``."""
+    return make_env(entry, env_id, seed=GOAL_TEST_SEED, goal=goal, goal_space=None)
 
 
 def monitored_env_steps(env: VecEnv) -> int:

@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 import torch as th
 from benchmark_utils import (
+    GOAL_TEST_SEED,
     add_run_arguments,
-    goal_test_env,
     load_entry,
     make_env,
     make_model,
@@ -37,7 +37,8 @@ from benchmark_utils import (
 )
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
-from stable_baselines3.common.evaluation import evaluate_policy
+
+from sb3_dfp import evaluate_goals
 
 ENV_IDS = {"small": "MiniGridDFP-Small-v0", "medium": "MiniGridDFP-Medium-v0", "large": "MiniGridDFP-Large-v0"}
 # The goals asked for at test time, [green, blue] weights
@@ -76,21 +77,6 @@ class GoalsReachedLog(BaseCallback):
                 if info["goals_reached"][1] > 0:
                     self.blue_episodes.append((self.num_timesteps, int(info["goals_reached"][1])))
         return True
-
-
-def goals_per_episode(
-    model: BaseAlgorithm, entry: dict[str, Any], env_id: str, goal: list[float], n_episodes: int
-) -> list[float]:
-    """Mean green and blue goals per episode of the greedy policy asked for ``goal``."""
-    env = goal_test_env(entry, env_id, goal)
-    totals = []
-
-    def record(local_vars: dict[str, Any], global_vars: dict[str, Any]) -> None:
-        if local_vars["done"]:
-            totals.append(local_vars["info"]["goals_reached"])
-
-    evaluate_policy(model, env, n_eval_episodes=n_episodes, deterministic=True, callback=record)
-    return [round(float(value), 2) for value in np.mean(totals, axis=0)]
 
 
 def run(map_name: str, algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
@@ -142,8 +128,14 @@ def run(map_name: str, algo: str, seed: int, args: argparse.Namespace) -> dict[s
 def test_goals(
     model: BaseAlgorithm, entry: dict[str, Any], env_id: str, goals: list[list[float]], n_episodes: int
 ) -> dict[str, list[float]]:
-    """``goals_per_episode`` for each goal, keyed by the goal's text."""
-    return {str(goal): goals_per_episode(model, entry, env_id, goal, n_episodes) for goal in goals}
+    """Mean green and blue goals per episode of the greedy policy asked for each goal, keyed by the goal's text."""
+    env = make_env(entry, env_id, seed=GOAL_TEST_SEED)
+    evaluations = evaluate_goals(model, env, goals, n_eval_episodes=n_episodes, seed=GOAL_TEST_SEED)
+    # The measurements are the goals of each colour reached, from 0 at the episode's start
+    return {
+        str(goal): [round(float(value), 2) for value in evaluation.measurement_changes.mean(axis=0)]
+        for goal, evaluation in zip(goals, evaluations, strict=True)
+    }
 
 
 def main() -> None:

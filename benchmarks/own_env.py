@@ -41,13 +41,14 @@ import numpy as np
 import torch as th
 import yaml
 from benchmark_utils import load_entry, make_model, manifest, monitored_env_steps, report, resolved_hyperparameters
+from gymnasium import spaces
 from gymnasium.wrappers import RepeatAction
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_dfp import DFP, Measure, MeasurementWrapper
-from sb3_dfp.common.contract import GOAL_KEY, OBSERVATION_KEY
+from sb3_dfp import DFP, Measure, MeasurementWrapper, evaluate_goals
+from sb3_dfp.common.contract import GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY
 from sb3_dfp.common.utils import objective_statistics
 
 ENV_ID = "Acrobot-v1"
@@ -127,15 +128,10 @@ EXAMPLE_GOALS = {
 }
 
 
-def example_wrapper(
-    env: gym.Env,
-    goal: Sequence[float] | None = None,
-    goal_space: str | None = GOAL_SPACE,
-    action_repeat: int = ACTION_REPEAT,
-) -> gym.Env:
+def example_wrapper(env: gym.Env, goal_space: str | None = GOAL_SPACE, action_repeat: int = ACTION_REPEAT) -> gym.Env:
     """The example's wrappers around Acrobot-v1: an action every ``action_repeat`` env steps, the three measurements."""
     repeated = RepeatAction(env, num_repeats=action_repeat) if action_repeat > 1 else env
-    return MeasurementWrapper(repeated, AcrobotMeasure, goal=goal, goal_space=goal_space)
+    return MeasurementWrapper(repeated, AcrobotMeasure, goal_space=goal_space)
 
 
 def build(
@@ -213,61 +209,64 @@ def final_spread(model: DFP, batch_size: int = 1024) -> dict[str, float]:
     return {"spread": round(spread, 4), "mean_abs_objective": round(size, 4), "relative": round(spread / size, 4)}
 
 
-def evaluation_env(setup: str, goal: Sequence[float] | None, action_repeat: int) -> gym.Env:
-    """One env for the greedy test episodes, with the setup's wrappers and ``goal`` fixed."""
-    if setup == "dfp-example":
-        return example_wrapper(gym.make(ENV_ID), goal=goal, goal_space=None, action_repeat=action_repeat)
-    if setup == "dfp-defaults":
-        return MeasurementWrapper(gym.make(ENV_ID))  # as DFP's VecCumulativeReward: the return, goal [1]
-    return gym.make(ENV_ID)
+class OwnObservation:
+    """
+    A baseline (DQN on the plain env, or DFP with its defaults) played on the example's test env,
+    which measures the tip height and the energy whatever the setup: it is given the observation
+    it was trained on.
+    """
+
+    def __init__(self, model: BaseAlgorithm) -> None:
+        self.model = model
+
+    def predict(
+        self, observation: dict[str, np.ndarray], state: Any = None, episode_start: Any = None, deterministic: bool = False
+    ) -> tuple[np.ndarray, Any]:
+        own: dict[str, np.ndarray] | np.ndarray = observation[OBSERVATION_KEY]
+        if isinstance(self.model.observation_space, spaces.Dict):
+            # DFP's defaults measure the return alone, with goal [1]: the example's last measurement
+            returns = observation[MEASUREMENTS_KEY][:, 2:]
+            own = {MEASUREMENTS_KEY: returns, GOAL_KEY: np.ones_like(returns), OBSERVATION_KEY: observation[OBSERVATION_KEY]}
+        return self.model.predict(own, state, episode_start, deterministic)
 
 
 def evaluate(
-    model: BaseAlgorithm, setup: str, goal: Sequence[float] | None, episodes: int, action_repeat: int = ACTION_REPEAT
-) -> dict[str, Any]:
-    """
-    The greedy policy's episodes from the same starts for every model: returns (env reward, -1 per
-    env step until the goal), whether the goal was reached, the tip height and the energy at every
-    action (the example's measure, whatever the setup measures).
-    """
-    env, measure = evaluation_env(setup, goal, action_repeat), AcrobotMeasure()
-    returns, reached, heights, energies, traces = [], [], [], [], []
-    for episode in range(episodes):
-        observation, _ = env.reset(seed=EVALUATION_SEED + episode)
-        episode_return, done, terminated, episode_heights = 0.0, False, False, []
-        while not done:
-            action, _ = model.predict(observation, deterministic=True)
-            observation, reward, terminated, truncated, _ = env.step(action)
-            episode_return += float(reward)
-            done = terminated or truncated
-            state = observation[OBSERVATION_KEY] if isinstance(observation, dict) else observation
-            height, energy, _ = measure(state, 0.0, {})
-            episode_heights.append(float(height))
-            energies.append(float(energy))
-        returns.append(episode_return)
-        reached.append(bool(terminated))
-        heights.extend(episode_heights)
-        if episode < TRACED_EPISODES:
-            traces.append([round(height, 2) for height in episode_heights])
-    env.close()
-    return {
-        "goal": None if goal is None else list(goal),
-        "episodes": episodes,
-        "mean_return": round(float(np.mean(returns)), 2),
-        "sd_return": round(float(np.std(returns)), 2),
-        "returns": returns,
-        "reached": round(float(np.mean(reached)), 3),
-        "mean_height": round(float(np.mean(heights)), 3),
-        "mean_energy": round(float(np.mean(energies)), 2),
-        "height_traces": traces,
-    }
-
-
-def evaluate_goals(
     model: BaseAlgorithm, setup: str, goals: dict[str, list[float] | None], episodes: int, action_repeat: int
 ) -> tuple[dict[str, dict[str, Any]], str]:
-    """:return: the evaluation of ``model`` with each named goal (None: the env's own), and how it was evaluated"""
-    evaluations = {name: evaluate(model, setup, goal, episodes, action_repeat) for name, goal in goals.items()}
+    """
+    The greedy policy's episodes under each named goal (None: a baseline's, which reads no goal),
+    from the same starts for every model and goal: returns (env reward, -1 per env step until the
+    goal), whether the goal was reached, the tip height and the energy after every action (the
+    example's measure, whatever the setup measures).
+
+    :return: the evaluation per goal, and how it was evaluated
+    """
+    # One env per episode, so that episode i starts from reset(seed=EVALUATION_SEED + i)
+    wrapper_kwargs = dict(goal_space=None, action_repeat=action_repeat)
+    env = make_vec_env(ENV_ID, n_envs=episodes, wrapper_class=example_wrapper, wrapper_kwargs=wrapper_kwargs)
+    player = model if setup == "dfp-example" else OwnObservation(model)
+    # The test env needs a goal even for a baseline, which does not read it
+    weights = [[0.0] * AcrobotMeasure.n_measurements if goal is None else goal for goal in goals.values()]
+    results = evaluate_goals(player, env, weights, n_eval_episodes=episodes, seed=EVALUATION_SEED)
+    env.close()
+    evaluations = {}
+    for (name, goal), result in zip(goals.items(), results, strict=True):
+        # The measurements after each action (the first row is the reset's)
+        after_actions = [measurements[1:] for measurements in result.episode_measurements]
+        every_action = np.concatenate(after_actions).astype(np.float64)
+        evaluations[name] = {
+            "goal": None if goal is None else list(goal),
+            "episodes": episodes,
+            "mean_return": round(float(np.mean(result.episode_returns)), 2),
+            "sd_return": round(float(np.std(result.episode_returns)), 2),
+            "returns": result.episode_returns.tolist(),
+            "reached": round(float(np.mean(result.terminated)), 3),
+            "mean_height": round(float(every_action[:, 0].mean()), 3),
+            "mean_energy": round(float(every_action[:, 1].mean()), 2),
+            "height_traces": [
+                [round(float(height), 2) for height in trace[:, 0]] for trace in after_actions[:TRACED_EPISODES]
+            ],
+        }
     return evaluations, f"final policy, greedy, {episodes} episodes from reset(seed={EVALUATION_SEED} + i)"
 
 
@@ -284,7 +283,7 @@ def run(setup: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     env_steps = monitored_env_steps(model.get_env())
     goals: dict[str, list[float] | None] = args.goals if setup == "dfp-example" else {"default": None}
     start = time.perf_counter()
-    evaluations, evaluation = evaluate_goals(model, setup, goals, args.eval_episodes, action_repeat)
+    evaluations, evaluation = evaluate(model, setup, goals, args.eval_episodes, action_repeat)
     details = dict(
         setup=setup,
         budget_env_steps=args.budget,
@@ -311,7 +310,7 @@ def run(setup: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
 def test_saved(path: Path, args: argparse.Namespace) -> dict[str, Any]:
     """Test a saved ``dfp-example`` model (``--save-folder``) with every goal of ``--goals``, without training."""
     model = DFP.load(path)
-    evaluations, evaluation = evaluate_goals(model, "dfp-example", args.goals, args.eval_episodes, args.action_repeat)
+    evaluations, evaluation = evaluate(model, "dfp-example", args.goals, args.eval_episodes, args.action_repeat)
     details = dict(setup="dfp-example", model=str(path), action_repeat=args.action_repeat, evaluation=evaluation)
     result = {"setup": "dfp-example", "seed": model.seed, "model": str(path), "evaluations": evaluations}
     result["manifest"] = manifest([model.seed], resolved_hyperparameters(model), **details)

@@ -25,27 +25,12 @@ from benchmark_utils import (
     report,
     resolved_hyperparameters,
 )
-from stable_baselines3.common.evaluation import evaluate_policy
 
-from sb3_dfp import set_goal
-from sb3_dfp.common.contract import MEASUREMENTS_KEY
+from sb3_dfp import evaluate_goals
 
 ENV_ID = "VizdoomDFP-DefendTheCenter-v1"
 MEASUREMENTS = ("ammo", "health", "kills")
 TEST_GOALS = ([0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.5, 0.5, 1.0])
-
-
-def measurements_at_episode_end(model: Any, env: Any, n_episodes: int) -> tuple[np.ndarray, list[int]]:
-    finals = []
-
-    def record(local_vars: dict[str, Any], global_vars: dict[str, Any]) -> None:
-        if local_vars["done"]:
-            finals.append(local_vars["info"]["terminal_observation"][MEASUREMENTS_KEY])
-
-    _, lengths = evaluate_policy(model, env, n_eval_episodes=n_episodes, callback=record, return_episode_rewards=True)
-    finals_array = np.array(finals)
-    finals_array[:, 1] = np.maximum(finals_array[:, 1], 0.0)  # a dead player's health is <= 0
-    return finals_array, list(lengths)  # type: ignore[arg-type]
 
 
 def run(seed: int, args: argparse.Namespace) -> dict[str, Any]:
@@ -60,14 +45,15 @@ def run(seed: int, args: argparse.Namespace) -> dict[str, Any]:
         "train_minutes": round((time.perf_counter() - start) / 60, 1),
         **recorded_overrides(args),
     }
-    for goal in TEST_GOALS:
-        env = make_env(entry, ENV_ID, seed + 10_000)
-        set_goal(env, goal)
-        finals, lengths = measurements_at_episode_end(model, env, args.eval_episodes)
+    test_seed = seed + 10_000
+    evaluations = evaluate_goals(model, make_env(entry, ENV_ID, test_seed), TEST_GOALS, args.eval_episodes, seed=test_seed)
+    for goal, evaluation in zip(TEST_GOALS, evaluations, strict=True):
+        finals = evaluation.final_measurements.copy()
+        finals[:, 1] = np.maximum(finals[:, 1], 0.0)  # a dead player's health is <= 0
         result[str(goal)] = {
             name: round(float(value), 2) for name, value in zip(MEASUREMENTS, finals.mean(axis=0), strict=True)
         }
-        result[str(goal)]["episode_length"] = round(float(np.mean(lengths)), 1)
+        result[str(goal)]["episode_length"] = round(float(np.mean(evaluation.episode_lengths)), 1)
     result["manifest"] = manifest([seed], resolved_hyperparameters(model), env=ENV_ID, zoo_entry=entry, steps=budget)
     return result
 

@@ -22,12 +22,13 @@ from benchmark_utils import add_run_arguments, load_entry, make_env, make_model,
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_dfp.common.contract import MEASUREMENTS_KEY
+from sb3_dfp import evaluate_goals
 
 ENV_IDS = {"d1": "VizdoomDFP-HealthGathering-v1", "d2": "VizdoomDFP-HealthGatheringSupreme-v1"}
+# The envs' own goal: the health, their one measurement
+HEALTH_GOAL = [1.0]
 # SB3's DQN with the RL Zoo's Atari settings, learning from 1k steps on (the zoo: 100k) for the budget
 DQN_KWARGS = dict(
     policy="MultiInputPolicy",
@@ -67,23 +68,9 @@ class RandomAgent:
 
 def health_at_episode_end(agent: BaseAlgorithm | RandomAgent, env: VecEnv, n_episodes: int) -> tuple[list[float], list[int]]:
     """The health at each episode's end (0 for a death), and the episode lengths (survival)."""
-    healths = []
-
-    def record(local_vars: dict[str, Any], global_vars: dict[str, Any]) -> None:
-        # The last observation (sb3_dfp.envs.vizdoom.GameEpisodeEnd reads the game's own health)
-        if local_vars["done"]:
-            final_health = float(local_vars["info"]["terminal_observation"][MEASUREMENTS_KEY][0])
-            healths.append(max(final_health, 0.0))
-
-    _, lengths = evaluate_policy(
-        agent,  # type: ignore[arg-type]
-        env,
-        n_eval_episodes=n_episodes,
-        deterministic=True,
-        callback=record,
-        return_episode_rewards=True,
-    )
-    return healths, list(lengths)  # type: ignore[arg-type]
+    # (The last measurements: sb3_dfp.envs.vizdoom.GameEpisodeEnd reads the game's own health)
+    (evaluation,) = evaluate_goals(agent, env, [HEALTH_GOAL], n_eval_episodes=n_episodes)
+    return np.maximum(evaluation.final_measurements[:, 0], 0.0).tolist(), evaluation.episode_lengths.tolist()
 
 
 class HealthCurve(BaseCallback):

@@ -1,6 +1,7 @@
 import os
 
 from sb3_dfp.common.buffers import EventReplayBuffer, MultiHorizonReplayBuffer
+from sb3_dfp.common.evaluation import evaluate_goals
 from sb3_dfp.common.wrappers import CumulativeReward, Measure, MeasurementWrapper, VecCumulativeReward, set_goal
 from sb3_dfp.dfp import DFP
 from sb3_dfp.ensemble_dfp import EnsembleDFP, most_uncertain_action
@@ -21,6 +22,7 @@ __all__ = [
     "MountainCarMeasurements",
     "MultiHorizonReplayBuffer",
     "VecCumulativeReward",
+    "evaluate_goals",
     "most_uncertain_action",
     "set_goal",
 ]

@@ -24,6 +24,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.save_util import load_from_zip_file
 
 from sb3_dfp.common.contract import GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY
+from sb3_dfp.common.evaluation import evaluate_goals
 from sb3_dfp.common.wrappers import MeasurementWrapper
 from sb3_dfp.dfp import DFP
 from sb3_dfp.ensemble_dfp import EnsembleDFP
@@ -189,36 +190,30 @@ def plot_mountain_car_policy(
     plt.close(figure)
 
 
-def plot_predictions(model: DFP, env: gym.Env, path: str | Path, seed: int = 0) -> None:
+def plot_predictions(model: DFP, env: gym.Env, path: str | Path, seed: int = 0, goal: Sequence[float] | None = None) -> None:
     """
     Predicted against actual future changes of every measurement along one greedy episode, one
-    panel per measurement and offset. The actual change is missing where the episode was cut
-    before the offset (a truncation: the future is unknown).
+    panel per measurement and offset. The actual change at step t and offset k is
+    ``m[t + k] - m[t]``; past the episode's end it is missing (NaN, not drawn) where a time limit
+    cut the episode (the future is unknown), and the change to the last measurement where the
+    episode terminated (the measurements stay, as in DFP's targets): see
+    :func:`~sb3_dfp.common.evaluation.actual_future_changes`.
 
     :param model: a DFP or EnsembleDFP model
-    :param env: the env it was trained on, with its DFP measurements
+    :param env: an env like the one it was trained on, with its DFP measurements (not its training
+        env, whose goal this sets)
     :param path: PNG file to write
     :param seed: the episode's seed
+    :param goal: the goal to act for (default: the env's)
     """
-    observation, _ = env.reset(seed=seed)
-    measurements, predicted = [observation[MEASUREMENTS_KEY]], []
-    terminated = truncated = False
-    while not (terminated or truncated):
-        action, _ = model.predict(observation, deterministic=True)
-        predicted.append(model.predict_future(observation)[int(action)])
-        observation, _, terminated, truncated, _ = env.step(action)
-        measurements.append(observation[MEASUREMENTS_KEY])
-    history, predictions = np.array(measurements), np.array(predicted)
-    future_steps = list(model.future_steps)
-    actual = np.full(predictions.shape, np.nan)
-    for t in range(len(predictions)):
-        for index, k in enumerate(future_steps):
-            if t + k < len(history):
-                actual[t, index] = history[t + k] - history[t]
-            elif terminated:
-                actual[t, index] = history[-1] - history[t]
+    (evaluation,) = evaluate_goals(model, env, [_goal(env, goal)], n_eval_episodes=1, seed=seed, return_predictions=True)
+    assert evaluation.predictions is not None
+    (episode,) = evaluation.predictions
+    # The predictions for the action taken
+    predictions = episode.predicted_changes[np.arange(len(episode.actions)), episode.actions]
+    actual, future_steps = episode.actual_changes, list(model.future_steps)
 
-    n_measurements = history.shape[1]
+    n_measurements = actual.shape[2]
     figure, axes = plt.subplots(
         n_measurements, len(future_steps), figsize=(3 * len(future_steps), 2.4 * n_measurements), squeeze=False
     )
@@ -305,9 +300,7 @@ def main() -> None:
     if args.kind == "policy":
         plot_policy(model, env, args.out, args.goal)
     else:
-        if args.goal is not None:
-            _measurement_wrapper(env).set_goal(args.goal)
-        plot_predictions(model, env, args.out)
+        plot_predictions(model, env, args.out, goal=args.goal)
     print(f"Wrote {args.out}")
 
 

@@ -53,9 +53,8 @@ def test_mountain_car_picture_colours_each_action(tmp_path):
 
 
 def test_prediction_picture(tmp_path):
-    env = gym.make("MiniGridDFP-Small-v0")
-    model = DFP("MlpPolicy", env, policy_kwargs=NO_PERCEPTION_NET)
-    plot_predictions(model, env, tmp_path / "predictions.png")
+    model = DFP("MlpPolicy", gym.make("MiniGridDFP-Small-v0"), policy_kwargs=NO_PERCEPTION_NET)
+    plot_predictions(model, gym.make("MiniGridDFP-Small-v0"), tmp_path / "predictions.png")
     assert (tmp_path / "predictions.png").stat().st_size > 10_000
 
 

@@ -26,48 +26,48 @@ import numpy as np
 import torch as th
 import yaml
 from benchmark_utils import goal_test_env, load_entry, report
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
-from sb3_dfp import DFP
+from sb3_dfp import DFP, evaluate_goals
+from sb3_dfp.common.evaluation import actual_future_changes
 
 ENV_ID = "MiniGridDFP-Medium-v0"
 
 
-def greedy_episode(model: DFP, env: Any) -> dict[str, np.ndarray]:
-    """Predictions (measurement units), actions, measurements and (cell, direction) of one greedy episode."""
-    observation = env.reset()
-    predictions, actions, measurements, places = [], [], [observation["measurements"][0]], []
-    done = np.array([False])
-    while not done[0]:
-        agent = env.envs[0].unwrapped
-        places.append((*agent.agent_pos, agent.agent_dir))
-        predictions.append(model.predict_future(observation)[0])
-        action, _ = model.predict(observation, deterministic=True)
-        observation, _, done, infos = env.step(action)
-        actions.append(int(action[0]))
-        # The last step's measurements are in the terminal observation
-        measurements.append(infos[0]["terminal_observation"]["measurements"] if done[0] else observation["measurements"][0])
-    return dict(
-        predictions=np.array(predictions),
-        actions=np.array(actions),
-        measurements=np.array(measurements),
-        places=np.array(places),
-    )
+class PlaceLog(VecEnvWrapper):
+    """Where the agent of a VecEnv of one map acts: its (cell x, cell y, direction) at every step, one list per episode."""
+
+    def __init__(self, venv: VecEnv) -> None:
+        super().__init__(venv)
+        self.episodes: list[list[tuple[int, int, int]]] = []
+
+    def _place(self) -> tuple[int, int, int]:
+        (agent,) = self.venv.get_attr("unwrapped")
+        return (*agent.agent_pos, agent.agent_dir)
+
+    def reset(self) -> VecEnvObs:
+        observation = self.venv.reset()
+        self.episodes.append([self._place()])
+        return observation
+
+    def step_wait(self) -> VecEnvStepReturn:
+        observations, rewards, dones, infos = self.venv.step_wait()
+        if dones[0]:
+            self.episodes.append([])  # the VecEnv has reset the env: this is the next episode's first place
+        self.episodes[-1].append(self._place())
+        return observations, rewards, dones, infos
 
 
 def episode_statistics(episode: dict[str, np.ndarray], model: DFP, goal: np.ndarray) -> dict[str, np.ndarray]:
     """Per-step objective errors, per-offset errors (NaN past the end), action gaps and no-progress flags."""
     predictions, actions, measurements = episode["predictions"], episode["actions"], episode["measurements"]
     n_steps = len(actions)
-    future_steps = np.asarray(model.future_steps)
     temporal = np.asarray(model.policy.temporal_coefficients)
-    future_rows = np.arange(n_steps)[:, None] + future_steps[None, :]
-    known = future_rows <= n_steps
-    actual = measurements[np.minimum(future_rows, n_steps)] - measurements[:n_steps, None, :]
-    taken = predictions[np.arange(n_steps), actions]
-    errors = np.where(known[..., None], taken - actual, np.nan)
+    errors = predictions[np.arange(n_steps), actions] - actual_future_changes(measurements, model.future_steps)
     weights = temporal[:, None] * goal[None, :]
-    # The objective's error where every offset is known (not in the episode's last future_steps[-1] steps)
-    objective_errors = np.where(known.all(axis=1), np.nansum(errors * weights, axis=(1, 2)), np.nan)
+    # The objective's error where every offset is known (NaN in the episode's last future_steps[-1] steps)
+    objective_errors = (errors * weights).sum(axis=(1, 2))
     objectives = (predictions * weights).sum(axis=(2, 3))
     chosen = objectives[np.arange(n_steps), actions]
     others = np.where(np.arange(objectives.shape[1])[None, :] == actions[:, None], -np.inf, objectives)
@@ -84,10 +84,19 @@ def episode_statistics(episode: dict[str, np.ndarray], model: DFP, goal: np.ndar
 
 
 def goal_statistics(model: DFP, entry: dict[str, Any], goal: list[float], n_episodes: int) -> dict[str, Any]:
-    env = goal_test_env(entry, ENV_ID, goal)
-    episodes = [greedy_episode(model, env) for _ in range(n_episodes)]
+    env = PlaceLog(goal_test_env(entry, ENV_ID, goal))
+    (evaluation,) = evaluate_goals(model, env, [goal], n_eval_episodes=n_episodes, return_predictions=True)
+    assert evaluation.predictions is not None
+    episodes = [
+        dict(
+            predictions=episode.predicted_changes, actions=episode.actions, measurements=measurements, places=np.array(places)
+        )
+        for episode, measurements, places in zip(
+            evaluation.predictions, evaluation.episode_measurements, env.episodes[:n_episodes], strict=True
+        )
+    ]
     statistics = [episode_statistics(episode, model, np.asarray(goal)) for episode in episodes]
-    goals_reached = np.mean([episode["measurements"][-1] for episode in episodes], axis=0)
+    goals_reached = evaluation.final_measurements.mean(axis=0)
     joined = {key: np.concatenate([episode[key] for episode in statistics]) for key in statistics[0]}
     rms_errors = np.sqrt(np.nanmean(joined["errors"] ** 2, axis=0))
     objective_error_rms = float(np.sqrt(np.nanmean(joined["objective_errors"] ** 2)))
