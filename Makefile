@@ -11,6 +11,10 @@ pytest-fast:
 pytest-unit:
 	python -m pytest tests -m "not integration"
 
+# The stateful call-sequence test at its large size (the suite runs a few sequences)
+call-sequences:
+	CALL_SEQUENCES_EXAMPLES=300 python -m pytest tests/test_call_sequences.py -n 0 --hypothesis-show-statistics
+
 type:
 	mypy sb3_dfp sb3_dfp_zoo_hook.py
 
@@ -36,4 +40,4 @@ docs:
 
 commit-checks: format type lint pytest
 
-.PHONY: pytest pytest-fast pytest-unit type lint format check-codestyle docs commit-checks
+.PHONY: pytest pytest-fast pytest-unit call-sequences type lint format check-codestyle docs commit-checks

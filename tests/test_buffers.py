@@ -298,9 +298,12 @@ def test_memory_does_not_grow_with_the_horizons():
     short = MultiHorizonReplayBuffer(1000, make_space(), spaces.Discrete(2), future_steps=(1,))
     long = MultiHorizonReplayBuffer(1000, make_space(), spaces.Discrete(2), future_steps=tuple(range(1, 65)))
     assert stored_bytes(short) == stored_bytes(long)
-    # Only the measurements of the next observations are kept: less than SB3's own buffer holds
+    # Only the measurements of the next observations are kept (as float64, as the wrappers give them): less
+    # than SB3's own buffer holds for the wrappers' space
     assert set(long.next_observations) == {"measurements"}
-    assert stored_bytes(long) < stored_bytes(DictReplayBuffer(1000, make_space(), spaces.Discrete(2)))
+    wrappers_space = make_space()
+    wrappers_space["measurements"] = spaces.Box(-np.inf, np.inf, shape=(N_MEASUREMENTS,), dtype=np.float64)
+    assert stored_bytes(long) < stored_bytes(DictReplayBuffer(1000, wrappers_space, spaces.Discrete(2)))
 
 
 @pytest.mark.parametrize("model_class", MODEL_LIST)

@@ -4,7 +4,7 @@ the DFP counterpart of SB3's ``evaluate_policy``.
 """
 
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import gymnasium as gym
 import numpy as np
@@ -16,7 +16,15 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper,
 from sb3_dfp.common.contract import MEASUREMENTS_KEY, check_goal, check_measurement_space
 from sb3_dfp.common.parameters import as_int
 from sb3_dfp.common.wrappers import set_goal
-from sb3_dfp.dfp import DFP
+
+
+@runtime_checkable
+class FuturePredictor(Protocol):
+    """A model that predicts the measurements' changes for every action (DFP, EnsembleDFP)."""
+
+    future_steps: Sequence[int]
+
+    def predict_future(self, observation: dict[str, np.ndarray]) -> np.ndarray: ...
 
 
 class EpisodePredictions(NamedTuple):
@@ -167,7 +175,7 @@ def evaluate_goals(
     n_eval_episodes = as_int("n_eval_episodes", n_eval_episodes, minimum=1)
     future_predictor = None
     if return_predictions:
-        if not isinstance(model, DFP):
+        if not isinstance(model, FuturePredictor):
             raise ValueError(
                 "return_predictions needs a model that predicts the future, a DFP or an EnsembleDFP, "
                 f"got {type(model).__name__}."
@@ -183,7 +191,7 @@ def _play_goal(
     n_eval_episodes: int,
     deterministic: bool,
     seed: int | None,
-    future_predictor: DFP | None,
+    future_predictor: FuturePredictor | None,
 ) -> GoalEvaluation:
     """:func:`evaluate_goals`' episodes under one goal; ``future_predictor``: the model, if its predictions are recorded."""
     monitored = is_vecenv_wrapped(env, VecMonitor) or env.env_is_wrapped(Monitor)[0]
