@@ -13,7 +13,7 @@ pytest-unit:
 
 # The stateful call-sequence test at its large size (the suite runs a few sequences)
 call-sequences:
-	CALL_SEQUENCES_EXAMPLES=300 python -m pytest tests/test_call_sequences.py -n 0 --hypothesis-show-statistics
+	CALL_SEQUENCES_EXAMPLES=300 CALL_SEQUENCES_STEPS=25 python -m pytest tests/test_call_sequences.py -n 0 --hypothesis-show-statistics
 
 type:
 	mypy sb3_dfp sb3_dfp_zoo_hook.py

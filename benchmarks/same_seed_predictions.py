@@ -8,11 +8,13 @@ refactor before and after) can be compared prediction for prediction.
 """
 
 import argparse
+import copy
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import torch as th
 from benchmark_utils import read_entries
@@ -33,13 +35,24 @@ def train(algo: str, env_id: str, n_timesteps: int, seed: int, folder: Path) -> 
     return folder / algo / f"{env_id}_1" / f"{env_id}.zip"
 
 
+def fixed_observations(space: gym.spaces.Dict) -> dict[str, np.ndarray]:
+    """
+    ``N_OBSERVATIONS`` draws of each entry of the space, each from its own copy seeded by its place, float
+    Boxes as float32 ones: the draws depend neither on the measurements' dtype nor on entries sharing a Box.
+    """
+    observation = {}
+    for index, (key, entry) in enumerate(space.spaces.items()):
+        floats = isinstance(entry, gym.spaces.Box) and np.issubdtype(entry.dtype, np.floating)
+        draws = gym.spaces.Box(entry.low, entry.high, entry.shape, np.float32) if floats else copy.deepcopy(entry)
+        draws.seed(index)
+        observation[key] = np.stack([draws.sample() for _ in range(N_OBSERVATIONS)]).astype(entry.dtype)
+    return observation
+
+
 def predictions(algo: str, path: Path) -> dict[str, np.ndarray]:
     """The trained and the acting weights' predictions, and the greedy actions, on the fixed observations."""
     model = ALGORITHMS[algo].load(path, device="cpu")
-    space = model.observation_space
-    space.seed(0)
-    samples = [space.sample() for _ in range(N_OBSERVATIONS)]
-    observation = {key: np.stack([sample[key] for sample in samples]) for key in space.spaces}
+    observation = fixed_observations(model.observation_space)
     obs_tensor, _ = model.policy.obs_to_tensor(observation)
     with th.no_grad():
         trained = model.policy(obs_tensor).numpy()

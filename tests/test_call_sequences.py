@@ -7,7 +7,8 @@ two steps of a real episode is known whoever stepped the env (the model, an eval
 After every call, each target the buffer computes for each stored row must be that change (or be
 masked), and ``predict`` must act for the goal it is given.
 
-``CALL_SEQUENCES_EXAMPLES`` sets the number of sequences (``make call-sequences`` runs many).
+``CALL_SEQUENCES_EXAMPLES`` and ``CALL_SEQUENCES_STEPS`` set the number of sequences and the calls
+in each (``make call-sequences`` runs many, longer ones).
 """
 
 import itertools
@@ -30,7 +31,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 from sb3_dfp import DFP, EnsembleDFP, MeasurementWrapper, set_goal
 from sb3_dfp.common.policies import goal_objective
 
-N_EXAMPLES = int(os.environ.get("CALL_SEQUENCES_EXAMPLES", "6"))
+N_EXAMPLES = int(os.environ.get("CALL_SEQUENCES_EXAMPLES", "20"))
+N_STEPS = int(os.environ.get("CALL_SEQUENCES_STEPS", "8"))
 # A level at which float32 has no digit left for the steps' changes of 0.1
 LEVEL = 1e7
 _instances = itertools.count(1)
@@ -98,6 +100,21 @@ def true_targets(observation: np.ndarray, future_steps: tuple[int, ...]) -> tupl
         changes.append(ledger_measurements(np.array([instance, episode, min(later, length)])) - now)
         known.append(True)
     return np.array(changes), np.array(known)
+
+
+def check_every_stored_target(model: DFP) -> None:
+    """Each target the buffer computes for each of its rows is the true change, or masked."""
+    buffer = model.replay_buffer
+    if buffer is None or buffer.size() == 0:
+        return
+    rows, env_indices = np.divmod(np.arange(buffer.size() * buffer.n_envs), buffer.n_envs)
+    samples = buffer._get_samples(rows, env_indices, *buffer._find_episode_end(rows, env_indices))
+    targets, masks = samples.targets.numpy(), samples.target_mask.numpy()
+    observations = samples.observations["observation"].numpy()
+    for observation, target, mask in zip(observations, targets, masks, strict=True):
+        expected, known = true_targets(observation, model.future_steps)
+        assert not (mask & ~known).any(), f"a target past a truncation is unmasked at {observation}"
+        np.testing.assert_allclose(target[mask], expected[mask], rtol=0, atol=1e-3, err_msg=f"row {observation}")
 
 
 INDEX_FORMS = st.sampled_from(["none", "int", "numpy int", "list", "array", "empty array", "range"])
@@ -202,17 +219,7 @@ class CallSequences(RuleBasedStateMachine):
 
     @invariant()
     def targets_are_true_changes(self) -> None:
-        buffer = self.model.replay_buffer
-        if buffer is None or buffer.size() == 0:
-            return
-        rows, env_indices = np.divmod(np.arange(buffer.size() * buffer.n_envs), buffer.n_envs)
-        samples = buffer._get_samples(rows, env_indices, *buffer._find_episode_end(rows, env_indices))
-        targets, masks = samples.targets.numpy(), samples.target_mask.numpy()
-        observations = samples.observations["observation"].numpy()
-        for observation, target, mask in zip(observations, targets, masks, strict=True):
-            expected, known = true_targets(observation, self.model.future_steps)
-            assert not (mask & ~known).any(), f"a target past a truncation is unmasked at {observation}"
-            np.testing.assert_allclose(target[mask], expected[mask], rtol=0, atol=1e-3, err_msg=f"row {observation}")
+        check_every_stored_target(self.model)
 
     @invariant()
     def predict_acts_for_the_goal(self) -> None:
@@ -247,8 +254,31 @@ class CallSequences(RuleBasedStateMachine):
 
 CallSequences.TestCase.settings = settings(
     max_examples=N_EXAMPLES,
-    stateful_step_count=8,
+    stateful_step_count=N_STEPS,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow],
 )
 test_call_sequences = CallSequences.TestCase
+
+
+def small_ledger_model(algorithm: type[DFP] = DFP, n_envs: int = 1) -> DFP:
+    small_net = dict(measurement_arch=[8], goal_arch=[8], perception_arch=[8], stream_arch=[8])
+    env = make_vec_env(ledger_env, n_envs=n_envs)
+    return algorithm("MlpPolicy", env, learning_starts=10, batch_size=8, policy_kwargs=small_net, seed=0)
+
+
+def test_evaluating_on_the_training_env_between_learn_calls_joins_no_episodes():
+    # SB3's own first example evaluates on model.get_env()
+    model = small_ledger_model()
+    model.learn(100)
+    evaluate_policy(model, model.get_env(), n_eval_episodes=2)
+    model.learn(100, reset_num_timesteps=False)
+    check_every_stored_target(model)
+
+
+def test_an_eval_callback_on_the_training_env_joins_no_episodes():
+    model = small_ledger_model(EnsembleDFP, n_envs=2)
+    model.learn(200, callback=EvalCallback(model.get_env(), eval_freq=15, n_eval_episodes=1, verbose=0))
+    check_every_stored_target(model)
+    # (what the check reads: stored episodes ended where the evaluations moved the env)
+    assert model.replay_buffer.timeouts[: model.replay_buffer.pos].sum() > 0
