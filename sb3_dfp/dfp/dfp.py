@@ -429,7 +429,9 @@ class DFP(OffPolicyAlgorithm):
             # Another caller (an evaluation on the training env) reset or stepped it since the model's last
             # step: this transition joins two episodes. Not stored; the stored episodes end where they were
             replay_buffer.truncate_last_trajectory()
-            self._last_obs, self._last_original_obs = new_obs, self._original_obs(new_obs)
+            self._last_obs = new_obs
+            if self._vec_normalize_env is not None:
+                self._last_original_obs = self._vec_normalize_env.get_original_obs()
             self._on_episode_end(np.arange(self.n_envs))
             return
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
@@ -441,10 +443,6 @@ class DFP(OffPolicyAlgorithm):
         calls = np.array([info.get(ENV_CALLS_KEY, -1) for info in infos])
         previous, self._env_calls_seen = self._env_calls_seen, calls + dones  # (an ended episode's env is reset)
         return previous is not None and bool(((calls != previous + 1) & (calls >= 0)).any())
-
-    def _original_obs(self, new_obs: Any) -> Any:
-        """The observation as the env gave it, before ``VecNormalize`` (what the buffer stores)."""
-        return new_obs if self._vec_normalize_env is None else self._vec_normalize_env.get_original_obs()
 
     def _on_episode_end(self, env_indices: np.ndarray) -> None:
         """
