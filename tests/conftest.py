@@ -1,9 +1,9 @@
 """
 What the tests share: the algorithms a behaviour is checked on (``MODEL_LIST``, as in sb3-contrib's
-tests), small models on the two-goal corridor, the runner of the subprocess tests, and a PostgreSQL
-server for the distributed-tuning tests: the one answering on 127.0.0.1:5432 when there is one
-(these machines and CI start it), else a throwaway server started from the installed binaries, so
-that the README's test command passes on a fresh machine too.
+tests), small models on the two-goal corridor, CartPole measured by its return, the runner of the
+subprocess tests, and a PostgreSQL server for the distributed-tuning tests: the one answering on
+127.0.0.1:5432 when there is one (these machines and CI start it), else a throwaway server started
+from the installed binaries, so that the README's test command passes on a fresh machine too.
 """
 
 import glob
@@ -21,6 +21,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_dfp import DFP, EnsembleDFP, MeasurementWrapper
 from sb3_dfp.envs.corridor import TwoGoalCorridor, corridor_measurements
@@ -45,6 +47,11 @@ def corridor_env(goal=None, goal_space=None, max_steps=30) -> gym.Env:
     return MeasurementWrapper(
         TwoGoalCorridor(max_steps=max_steps), corridor_measurements, n_measurements=3, goal=goal, goal_space=goal_space
     )
+
+
+def cart_pole_env(n_envs: int = 1, **wrapper_kwargs) -> VecEnv:
+    """``n_envs`` CartPoles (seeded from 0) in a VecEnv, each measured by ``MeasurementWrapper(**wrapper_kwargs)``."""
+    return make_vec_env("CartPole-v1", n_envs=n_envs, seed=0, wrapper_class=MeasurementWrapper, wrapper_kwargs=wrapper_kwargs)
 
 
 def random_observations(n: int) -> dict[str, np.ndarray]:

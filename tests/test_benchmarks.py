@@ -382,8 +382,18 @@ def test_every_shipped_entry_builds_and_trains(algo, env_id, tmp_path, monkeypat
     # The entry as the zoo reads it, with an early start and a small batch, so that it trains at once
     entry = {**load_entry(algo, env_id), "learning_starts": 32, "batch_size": 16}
     model = make_model(algo, entry, make_env(entry, env_id, seed=0), seed=0)
-    model.learn(64)
-    assert model._n_updates > 0
+    # The steps before learning starts, then the entry's training fits a batch of them better
+    model.learn(32)
+    batch = model.replay_buffer.sample(64)
+
+    def loss() -> float:
+        with th.no_grad():
+            return model._prediction_loss(batch, with_statistics=False)[0].item()
+
+    before = loss()
+    model.learn(32, reset_num_timesteps=False)
+    # (measured: 8% lower at least, the ViZDoom entries', which learn at the thesis' 1e-4 from 8 gradient steps)
+    assert loss() < 0.97 * before
 
 
 def test_acrobot_energy_moves_only_with_the_torque():

@@ -1,14 +1,17 @@
-"""Misuse is a clear error: a ValueError that names the parameter or the input, and how to fix it."""
+"""
+Misuse is a clear error: a ValueError that names the parameter or the input, and how to fix it;
+the uses next to a refused one (the observation alone normalized or frame-stacked) work.
+"""
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import MODEL_LIST, NO_PERCEPTION_NET, SMALL_NET, corridor_env, small_model
+from conftest import MODEL_LIST, NO_PERCEPTION_NET, SMALL_NET, cart_pole_env, corridor_env, small_model
 from gymnasium import spaces
 from stable_baselines3.common.buffers import DictReplayBuffer
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecFrameStack, VecNormalize
 
 from sb3_dfp import DFP, EnsembleDFP, EventReplayBuffer, MeasurementWrapper, MultiHorizonReplayBuffer, set_goal
 from sb3_dfp.common.parameters import as_float, as_int
@@ -72,6 +75,7 @@ BAD_HYPERPARAMETERS = [
         "Pass event_replay_fraction to the algorithm itself, not in replay_buffer_kwargs",
     ),
     (dict(replay_buffer_kwargs=dict(future_steps=(1, 2))), "Pass future_steps to the algorithm itself"),
+    (dict(policy_kwargs=dict(optimizer_kwargs=dict(lr=0.1))), "optimizer_kwargs sets lr: give the algorithm's learning_rate"),
 ]
 
 
@@ -130,6 +134,52 @@ def test_bad_envs_are_clear_value_errors(model_class, make_model, message):
 def test_bad_goals_are_clear_value_errors(make, message):
     with pytest.raises(ValueError, match=message):
         make()
+
+
+@pytest.mark.parametrize(
+    "make_env, message",
+    [
+        (lambda: VecNormalize(make_vec_env("CartPole-v1")), "below the cumulative"),
+        (lambda: DummyVecEnv([lambda: MeasurementWrapper(gym.make("CartPole-v1")),
+                              lambda: MeasurementWrapper(gym.make("CartPole-v1"), lambda o, r, i: [r, r], 2)]),
+         "different observation spaces"),
+        (lambda: MeasurementWrapper(gym.make("CartPole-v1"), lambda o, r, i: [], n_measurements=0), "n_measurements must be"),
+    ],
+)  # fmt: skip
+def test_envs_that_would_break_the_measurements_are_refused(make_env, message):
+    with pytest.raises(ValueError, match=message):
+        small_model(env=make_env())
+
+
+def test_actions_must_start_at_zero():
+    class ShiftedActions(gym.ActionWrapper):
+        def __init__(self, env):
+            super().__init__(env)
+            self.action_space = gym.spaces.Discrete(2, start=-1)
+
+        def action(self, action):
+            return action + 1
+
+    with pytest.raises(ValueError, match=r"actions are 0..n-1"):
+        small_model(env=MeasurementWrapper(ShiftedActions(gym.make("CartPole-v1"))))
+
+
+def test_frame_stacking_the_dict_observation_is_refused():
+    with pytest.raises(ValueError, match="VecFrameStack stacks every key"):
+        small_model(env=VecFrameStack(cart_pole_env(), 4))
+
+
+def test_frame_stacking_below_the_cumulative_reward_is_allowed():
+    with pytest.warns(UserWarning, match="cumulative reward"):
+        model = small_model(env=VecFrameStack(make_vec_env("CartPole-v1"), 4))
+    assert model.observation_space["observation"].shape == (16,)
+
+
+@pytest.mark.parametrize("returned, shown", [(None, "returned None"), ({"x": 1.0}, "returned {'x': 1.0}")])
+def test_a_measure_returning_no_numbers_is_named(returned, shown):
+    env = MeasurementWrapper(gym.make("CartPole-v1"), lambda observation, reward, info: returned, n_measurements=1)
+    with pytest.raises(ValueError, match=shown):
+        env.reset(seed=0)
 
 
 def test_a_non_finite_measurement_is_refused_by_the_replay_buffer():
@@ -246,6 +296,18 @@ def test_a_non_finite_goal_in_an_observation_is_refused():
     obs, _ = corridor_env().reset(seed=0)
     with pytest.raises(ValueError, match="The observation's goal must be finite numbers"):
         model.predict({**obs, "goal": np.array([np.nan, 0.0, 0.0], dtype=np.float32)}, deterministic=True)
+
+
+def test_predict_refuses_unknown_keys_and_non_finite_measurements():
+    model = small_model(env=cart_pole_env())
+    observation = model.get_env().reset()
+    with pytest.raises(ValueError, match=r"does not read, \['extra'\]"):
+        model.predict({**observation, "extra": np.zeros((1, 1))})
+    observation["measurements"][:] = np.nan
+    with pytest.raises(ValueError, match="measurements must be finite"):
+        model.predict(observation)
+    with pytest.raises(ValueError, match="goal must be finite"):
+        model.predict({**observation, "goal": np.array([["a"]])})
 
 
 def test_misshaped_observations_are_clear_errors():

@@ -1,10 +1,13 @@
-"""The policies' network: its shapes, streams, inputs, goal objective, and the averaged weights that act."""
+"""
+The policies' network: its shapes, streams, inputs, goal objective (and the temporal coefficients
+it weighs the offsets by), its optimizer, and the averaged weights that act.
+"""
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
-from conftest import MODEL_LIST, SMALL_NET, corridor_env, random_observations, small_model
+from conftest import MODEL_LIST, SMALL_NET, cart_pole_env, corridor_env, random_observations, small_model
 from stable_baselines3.common.utils import polyak_update
 
 from sb3_dfp import DFP, EnsembleDFP, most_uncertain_action
@@ -108,6 +111,11 @@ def test_goal_objective_and_action_choice(model_class):
     assert len(np.unique(actions)) > 1
 
 
+def test_other_future_steps_alone_take_the_thesis_coefficients():
+    model = small_model(env=cart_pole_env(), future_steps=[1, 2, 4, 8])
+    assert model.temporal_coefficients == (0.0, 0.5, 0.5, 1.0)
+
+
 @pytest.mark.parametrize("model_class", MODEL_LIST)
 def test_measurement_inputs_have_their_own_scales(model_class):
     """The measurement module reads m / measurement_input_scales (default 100, the DFP paper's), not the targets' scales."""
@@ -209,6 +217,12 @@ def test_averaged_weights_move_by_polyak_update(model_class):
             averaged_members = policy.member_predictions(obs_tensor, policy.averaged_network) * policy.measurement_scales
         np.testing.assert_allclose(model.predict_member_futures(obs), trained_members.numpy(), rtol=1e-6)
         assert not np.allclose(model.predict_member_futures(obs), averaged_members.numpy())
+
+
+def test_given_optimizer_kwargs_add_to_the_papers_adam():
+    model = small_model(env=cart_pole_env(), policy_kwargs=dict(optimizer_kwargs=dict(weight_decay=1e-5)))
+    defaults = model.policy.optimizer.defaults
+    assert (defaults["betas"], defaults["eps"], defaults["weight_decay"]) == ((0.95, 0.999), 1e-4, 1e-5)
 
 
 def test_another_adam_implementation_replaces_the_fused_one():

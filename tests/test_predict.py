@@ -20,6 +20,18 @@ def test_epsilon_greedy_per_env(model_class):
     model.exploration_rate = 0.0
     greedy = np.array([model.predict(obs)[0] for _ in range(5)])
     assert (greedy == greedy[0]).all()
+    policy_actions = model.predict(obs, deterministic=True)[0]
+    np.testing.assert_array_equal(greedy[0], policy_actions)
+    # Each env draws its own coin. At rate 0.5 an env leaves the policy's action with probability
+    # 0.5 x 2 / 3 (a random action is the policy's one time in 3), as with one coin for the batch;
+    # but the 4 envs leave it independently: all 4 keep it in (2 / 3)^4 = 20% of the calls, and the
+    # calls where some keep it and others leave it are 79% (one coin: 50.6% and 39.5%)
+    model.exploration_rate = 0.5
+    np.random.seed(0)
+    left = np.array([model.predict(obs)[0] != policy_actions for _ in range(600)])
+    assert 0.28 < left.mean() < 0.39
+    all_kept, mixed = np.mean(~left.any(axis=1)), np.mean(left.any(axis=1) & ~left.all(axis=1))
+    assert 0.13 < all_kept < 0.27 and mixed > 0.7
 
 
 @pytest.mark.parametrize("model_class", MODEL_LIST)

@@ -1,11 +1,12 @@
-"""Both algorithms learn on the envs: the training loop, its logs, its seeds, its loss."""
+"""Both algorithms learn on the envs: the training loop, its logs, its seeds, its learning-rate decay, its loss."""
 
 import gymnasium as gym
 import numpy as np
 import pandas as pd
 import pytest
 import torch as th
-from conftest import MODEL_LIST, SMALL_NET, corridor_env, small_model
+from conftest import MODEL_LIST, SMALL_NET, cart_pole_env, corridor_env, small_model
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
@@ -28,6 +29,43 @@ def test_step_learning_rate_is_logged_and_decays(model_class, tmp_path):
     assert learning_rates.iloc[-1] == pytest.approx(2e-4)
     assert learning_rates.is_monotonic_decreasing
     assert log["rollout/exploration_rate"].dropna().is_monotonic_decreasing
+
+
+def learning_rate(model: DFP) -> float:
+    return model.policy.optimizer.param_groups[0]["lr"]
+
+
+class LearningRates(BaseCallback):
+    """The optimizer's learning rate at every rollout's end (after the previous rollout's gradient steps)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rates: list[float] = []
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        self.rates.append(learning_rate(self.model))
+
+
+def test_continued_training_keeps_the_decayed_learning_rate():
+    model = small_model(env=cart_pole_env(), learning_rate=1e-4, seed=0)
+    model.learn(600)
+    assert learning_rate(model) == pytest.approx(2e-5)
+    continued = LearningRates()
+    model.learn(1000, reset_num_timesteps=False, callback=continued)
+    assert continued.rates and all(rate == pytest.approx(2e-5) for rate in continued.rates)
+    # A new training run starts from the undecayed rate again
+    restarted = LearningRates()
+    model.learn(600, callback=restarted)
+    assert pytest.approx(1e-4) in restarted.rates and learning_rate(model) == pytest.approx(2e-5)
+
+
+def test_the_decay_composes_with_a_schedule():
+    model = small_model(env=cart_pole_env(), learning_rate=lambda progress_remaining: 1e-3, seed=0)
+    model.learn(300)
+    assert learning_rate(model) == pytest.approx(2e-4)
 
 
 def test_objective_statistics_tell_a_signal_from_none():
@@ -95,13 +133,28 @@ def test_plain_env_uses_cumulative_reward(model_class):
     obs = model.env.reset()
     np.testing.assert_array_equal(obs["goal"], [[1.0]])
     model.learn(200)
+    # The measurement is the episode's return so far: 0 at the start, one more for each step's reward of 1
+    buffer = model.replay_buffer
+    measurements = buffer.observations["measurements"][: buffer.pos, 0, 0]
+    next_measurements = buffer.next_observations["measurements"][: buffer.pos, 0, 0]
+    assert buffer.pos == 200 and measurements[0] == 0.0
+    np.testing.assert_array_equal(next_measurements, measurements + 1.0)
 
 
 @pytest.mark.parametrize("model_class", MODEL_LIST)
 def test_trains_on_a_minigrid_map_by_its_id(model_class):
-    model = model_class("MlpPolicy", "MiniGridDFP-Small-v0", learning_starts=100, policy_kwargs=dict(stream_arch=[64]))
-    model.learn(300)
-    assert model._n_updates > 0
+    model = model_class("MlpPolicy", "MiniGridDFP-Small-v0", learning_starts=100, policy_kwargs=dict(stream_arch=[64]), seed=0)
+    # The steps before learning starts, then the training fits a batch of them better
+    model.learn(100)
+    batch = model.replay_buffer.sample(64)
+
+    def loss() -> float:
+        with th.no_grad():
+            return model._prediction_loss(batch, with_statistics=False)[0].item()
+
+    before = loss()
+    model.learn(200, reset_num_timesteps=False)
+    assert loss() < 0.9 * before
     # The thesis' MiniGrid perception: the one-hot view through 128 -> 128
     assert model.policy.network.perception[0].features_dim == 7 * 7 * 20
 

@@ -1,9 +1,13 @@
-"""Models, their averaged weights and their replay buffers saved and loaded, and what load() refuses."""
+"""
+Models, their averaged weights and their replay buffers saved and loaded: what load() takes from its
+arguments (overrides, an env or its id), what a loaded buffer takes from the model that loads it
+(its targets), and what load() and load_replay_buffer() refuse.
+"""
 
 import numpy as np
 import pytest
 import torch as th
-from conftest import MODEL_LIST, SMALL_NET, corridor_env, random_observations, small_model
+from conftest import MODEL_LIST, SMALL_NET, cart_pole_env, corridor_env, random_observations, small_model
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_dfp import DFP, EnsembleDFP, EventReplayBuffer
@@ -67,7 +71,12 @@ def test_averaged_weights_round_trip_through_save_load(model_class, tmp_path):
 
 @pytest.mark.parametrize("model_class", MODEL_LIST)
 def test_load_refuses_to_switch_weight_averaging_on_or_off(model_class, tmp_path):
-    small_model(model_class, weight_averaging_tau=0.25).save(tmp_path / "averaged")
+    averaging = small_model(model_class, weight_averaging_tau=0.25)
+    # (an average away from the weights, so that a loaded model that restarted it would show)
+    with th.no_grad():
+        for parameter in averaging.policy.averaged_network.parameters():
+            parameter.add_(1.0)
+    averaging.save(tmp_path / "averaged")
     small_model(model_class).save(tmp_path / "plain")
     refused = r"load\(\) was given values the saved weights were not trained with \(\(saved, given\) by name\): "
     with pytest.raises(ValueError, match=refused + r"\{'weight_averaging': \(True, False\)\}"):
@@ -77,6 +86,10 @@ def test_load_refuses_to_switch_weight_averaging_on_or_off(model_class, tmp_path
     # Another tau below 1 keeps the saved average
     loaded = model_class.load(tmp_path / "averaged", weight_averaging_tau=0.5)
     assert loaded.weight_averaging_tau == 0.5 and loaded.policy.averaged_network is not None
+    saved_average = averaging.policy.averaged_network.state_dict()
+    for name, value in loaded.policy.averaged_network.state_dict().items():
+        th.testing.assert_close(value, saved_average[name], rtol=0, atol=0)
+        assert not th.equal(value, loaded.policy.network.state_dict()[name])
 
 
 def test_loading_a_file_into_the_other_class_is_refused(tmp_path):
@@ -85,6 +98,9 @@ def test_loading_a_file_into_the_other_class_is_refused(tmp_path):
     hint = r"a model saved by another algorithm loads with that algorithm's load\(\) \(DFP.load, EnsembleDFP.load\)"
     with pytest.raises(ValueError, match=rf"^EnsembleDFP cannot use DFPPolicy, which is no EnsembleDFPPolicy: {hint}"):
         EnsembleDFP.load(tmp_path / "dfp.zip")
+    # also when given an ensemble's parameter, which the DFP file has no saved value of
+    with pytest.raises(ValueError, match=rf"^EnsembleDFP cannot use DFPPolicy, which is no EnsembleDFPPolicy: {hint}"):
+        EnsembleDFP.load(tmp_path / "dfp.zip", ensemble_size=5)
     with pytest.raises(ValueError, match=rf"^DFP cannot use EnsembleDFPPolicy, which is no DFPPolicy: {hint}"):
         DFP.load(tmp_path / "ensemble.zip")
 
@@ -115,6 +131,10 @@ def test_load_refuses_the_values_the_saved_weights_compute_with(tmp_path):
             r"\{'temporal_coefficients': \(\(0.0, 0.0, 0.0, 0.5, 0.5, 1.0\), \(1.0, 1.0, 1.0, 1.0, 1.0, 1.0\)\)\}",
         ),
         (dict(measurement_scales=[2.0, 2.0, 2.0]), r"\{'measurement_scales': \(\(1.0, 1.0, 1.0\), \(2.0, 2.0, 2.0\)\)\}"),
+        (
+            dict(measurement_input_scales=[1.0, 1.0, 1.0]),
+            r"\{'measurement_input_scales': \(\(100.0, 100.0, 100.0\), \(1.0, 1.0, 1.0\)\)\}",
+        ),
     ]:
         with pytest.raises(ValueError, match=refused + changed):
             DFP.load(tmp_path / "model.zip", **overrides)
@@ -130,6 +150,46 @@ def test_load_refuses_the_values_the_saved_weights_compute_with(tmp_path):
     small_model(EnsembleDFP, ensemble_size=2).save(tmp_path / "ensemble")
     with pytest.raises(ValueError, match=refused + r"\{'ensemble_size': \(2, 3\)\}"):
         EnsembleDFP.load(tmp_path / "ensemble.zip", ensemble_size=3)
+
+
+@pytest.fixture
+def saved_model(tmp_path):
+    """A DFP trained 200 steps on CartPole, saved: the file."""
+    model = small_model(env=cart_pole_env(), seed=0)
+    model.learn(200)
+    model.save(tmp_path / "model")
+    return tmp_path / "model.zip"
+
+
+def test_load_refuses_keywords_that_are_no_parameters(saved_model):
+    with pytest.raises(TypeError, match=r"\['event_replay_fractoin'\], which are no parameters of DFP"):
+        DFP.load(saved_model, event_replay_fractoin=0.5)
+    with pytest.raises(TypeError, match="no parameters of DFP"):
+        DFP.load(saved_model, ensemble_size=5)
+    with pytest.raises(ValueError, match="Pass future_steps to the algorithm itself"):
+        DFP.load(saved_model, replay_buffer_kwargs=dict(future_steps=[1, 2]))
+
+
+def test_load_accepts_the_saved_values_in_another_spelling(saved_model):
+    model = DFP.load(saved_model, temporal_coefficients="thesis", measurement_scales=[1], future_steps=[1.0, 2, 4, 8, 16, 32])
+    assert model.future_steps == (1, 2, 4, 8, 16, 32)
+
+
+def test_load_refuses_an_env_of_other_measurements(saved_model):
+    with pytest.raises(ValueError, match="build the env as it was trained"):
+        DFP.load(saved_model, env=cart_pole_env(measure=lambda o, r, i: [r, r], n_measurements=2))
+
+
+def test_a_loaded_exploration_schedule_sets_the_exploration_rate(saved_model):
+    model = DFP.load(saved_model, exploration_initial_eps=0.0, exploration_final_eps=0.0)
+    assert model.exploration_rate == 0.0
+
+
+def test_load_makes_the_env_from_its_id(tmp_path):
+    small_model(env="CartPole-v1").save(tmp_path / "model")
+    model = DFP.load(tmp_path / "model.zip", env="CartPole-v1")
+    assert model.get_env().observation_space["measurements"].shape == (1,)
+    model.learn(100)
 
 
 def test_load_with_fewer_future_steps_is_refused_for_the_future_steps(tmp_path):
@@ -184,6 +244,44 @@ def test_a_loaded_replay_buffer_keeps_its_records_and_takes_the_models_event_rep
     again.load_replay_buffer(tmp_path / "with_changes")
     again.learn(100, reset_num_timesteps=False)
     assert again.replay_buffer.event_replay_fraction == 0.25
+
+
+def test_a_loaded_replay_buffer_draws_the_models_targets(tmp_path):
+    collector = small_model(env=cart_pole_env(), seed=0)
+    collector.learn(300)
+    collector.save_replay_buffer(tmp_path / "buffer")
+    offsets = [2, 4, 8, 16, 32, 64]
+    model = small_model(
+        env=cart_pole_env(),
+        future_steps=offsets,
+        min_horizon=3,
+        replay_buffer_kwargs=dict(mask_after_termination=True),
+        seed=0,
+    )
+    model.load_replay_buffer(tmp_path / "buffer")
+    buffer = model.replay_buffer
+    assert (buffer.future_steps, buffer.min_horizon, buffer.mask_after_termination) == (tuple(offsets), 3, True)
+    # The first offset's targets are two steps' return (CartPole pays 1 per step), not one
+    samples = buffer.sample(256)
+    first = samples.targets[:, 0, 0][samples.target_mask[:, 0]]
+    assert len(first) and th.all(first == 2.0)
+
+
+def test_a_replay_buffer_of_another_env_is_refused(tmp_path):
+    collector = small_model(env="MiniGridDFP-Small-v0", seed=0)
+    collector.learn(100)
+    collector.save_replay_buffer(tmp_path / "buffer")
+    model = small_model(env=cart_pole_env(), seed=0)
+    with pytest.raises(ValueError, match="observation shapes"):
+        model.load_replay_buffer(tmp_path / "buffer")
+
+
+def test_a_replay_buffer_of_another_size_is_refused(tmp_path):
+    collector = small_model(env=cart_pole_env(), seed=0, buffer_size=5000)
+    collector.learn(100)
+    collector.save_replay_buffer(tmp_path / "buffer")
+    with pytest.raises(ValueError, match="rows per env"):
+        small_model(env=cart_pole_env(), buffer_size=300).load_replay_buffer(tmp_path / "buffer")
 
 
 def test_loading_a_replay_buffer_of_another_n_envs_is_refused(tmp_path):

@@ -1,8 +1,11 @@
+"""The pictures of sb3_dfp.visualize: what each draws, the callback that saves them, the command line."""
+
 import subprocess
 import sys
 
 import gymnasium as gym
 import matplotlib.colors
+import matplotlib.figure
 import matplotlib.image
 import numpy as np
 import pytest
@@ -52,10 +55,65 @@ def test_mountain_car_picture_colours_each_action(tmp_path):
         assert pixels_of(tmp_path / "policy.png", color) > 100
 
 
-def test_prediction_picture(tmp_path):
-    model = DFP("MlpPolicy", gym.make("MiniGridDFP-Small-v0"), policy_kwargs=NO_PERCEPTION_NET)
-    plot_predictions(model, gym.make("MiniGridDFP-Small-v0"), tmp_path / "predictions.png")
+@pytest.mark.parametrize("reaches_the_flag", [True, False])
+def test_prediction_picture(reaches_the_flag, tmp_path, monkeypatch):
+    env_id = "MountainCar-v0"
+    model = DFP("MlpPolicy", make_dfp_env(env_id), policy_kwargs=NO_PERCEPTION_NET)
+
+    # Pushing along the velocity reaches the flag (an episode that terminates, with both pushes
+    # taken); idling is cut by the time limit, past which the actual changes are unknown
+    def push(observation: dict[str, np.ndarray]) -> np.ndarray:
+        along_the_velocity = np.where(observation["measurements"][..., 1] >= 0, 2, 0)
+        return along_the_velocity if reaches_the_flag else np.ones_like(along_the_velocity)
+
+    model.predict = lambda observation, state=None, episode_start=None, deterministic=False: (push(observation), state)  # type: ignore[method-assign]
+    figures = []
+    savefig = matplotlib.figure.Figure.savefig
+
+    def kept(figure, *args, **kwargs):
+        figures.append(figure)
+        return savefig(figure, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", kept)
+    plot_predictions(model, make_dfp_env(env_id), tmp_path / "predictions.png", seed=0)
     assert (tmp_path / "predictions.png").stat().st_size > 10_000
+
+    # The same episode, played here: its observations, its actions and the model's predictions for them
+    env = make_dfp_env(env_id)
+    observation, _ = env.reset(seed=0)
+    measurements, actions = [observation["measurements"]], []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        actions.append(int(push(observation)))
+        observation, _, terminated, truncated, _ = env.step(actions[-1])
+        measurements.append(observation["measurements"])
+    measurements, actions, n_steps = np.array(measurements), np.array(actions), len(actions)
+    assert terminated == reaches_the_flag and len(set(actions)) == (2 if reaches_the_flag else 1)
+    goal = np.tile(observation["goal"], (n_steps, 1))
+    predicted = model.predict_future({"measurements": measurements[:-1], "goal": goal})[np.arange(n_steps), actions]
+
+    # One panel per measurement and offset: the prediction for the action taken, and what the
+    # measurement then did (m[t + k] - m[t]; past the end the last measurement's if the episode
+    # terminated, else unknown)
+    (figure,) = figures
+    future_steps = list(model.future_steps)
+    assert len(figure.axes) == 4 * len(future_steps)
+    for j in range(4):
+        for index, k in enumerate(future_steps):
+            axis = figure.axes[j * len(future_steps) + index]
+            assert axis.get_title() == f"measurement {j}, offset {k}"
+            predicted_line, actual_line = axis.get_lines()
+            assert (predicted_line.get_label(), actual_line.get_label()) == ("predicted", "actual")
+            np.testing.assert_array_equal(predicted_line.get_xdata(), np.arange(n_steps))
+            np.testing.assert_allclose(predicted_line.get_ydata(), predicted[:, index, j], rtol=1e-5, atol=1e-6)
+            future = np.arange(n_steps) + k
+            actual = measurements[np.minimum(future, n_steps), j] - measurements[:n_steps, j]
+            if not reaches_the_flag:
+                actual[future > n_steps] = np.nan
+            np.testing.assert_allclose(actual_line.get_ydata(), actual, rtol=1e-6, atol=1e-12)
+    # (the check can fail: the two lines differ, and the cut episode's last offsets are unknown)
+    assert not np.allclose(figure.axes[-1].get_lines()[0].get_ydata(), figure.axes[-1].get_lines()[1].get_ydata())
+    assert np.isnan(figure.axes[-1].get_lines()[1].get_ydata()).any() != reaches_the_flag
 
 
 def test_callback_saves_pictures_while_training(tmp_path):

@@ -1,13 +1,17 @@
-"""The measurements and goals DFP reads: MeasurementWrapper, its goal spaces, set_goal, make_dfp_env."""
+"""
+The measurements and goals DFP reads: MeasurementWrapper, its measures (one state per env, by
+import path), its given goals and goal spaces, set_goal, make_dfp_env.
+"""
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import SMALL_NET, corridor_env
+from conftest import SMALL_NET, cart_pole_env, corridor_env, small_model
 from gymnasium import spaces
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import DummyVecEnv
 
-from sb3_dfp import DFP, Measure, MeasurementWrapper
+from sb3_dfp import DFP, CumulativeReward, Measure, MeasurementWrapper, set_goal
 from sb3_dfp.envs import MountainCarEnergyMeasurements, make_dfp_env
 from sb3_dfp.envs.corridor import TwoGoalCorridor, corridor_measurements
 
@@ -37,6 +41,20 @@ def test_goal_drawn_per_episode():
     assert goals.min() >= -1 and goals.max() <= 1 and goals.min() < 0
     positive = corridor_env(goal_space="pos")
     assert positive.reset(seed=1)[0]["goal"].min() >= 0
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: MeasurementWrapper(gym.make("CartPole-v1"), goal=[0.5], goal_space="pos-neg"),
+        lambda: gym.make("MiniGridDFP-Large-v0", goal=(0.5, 0.0), goal_space="pos-neg"),
+    ],
+)
+def test_a_given_goal_fixes_the_goal_beside_a_goal_space(make):
+    env = make()
+    for seed in range(3):
+        goal = env.reset(seed=seed)[0]["goal"]
+        assert goal[0] == 0.5 and np.all(goal[1:] == 0.0)
 
 
 def goal_directions(goal_space: str, n_goals: int = 4000) -> np.ndarray:
@@ -78,6 +96,28 @@ def test_a_plain_vec_env_measures_each_envs_return():
     starts = np.roll(ends, 1, axis=0)[1:]
     assert (measurements[1:][starts] == 0).all()
     np.testing.assert_array_equal(model.env.reset()["goal"], [[1.0], [1.0]])
+
+
+def test_one_measure_instance_keeps_one_state_per_env():
+    env = cart_pole_env(n_envs=2, measure=CumulativeReward())
+    assert isinstance(env, DummyVecEnv)
+    env.reset()
+    for _ in range(3):
+        observations, _, _, _ = env.step(np.zeros(2, dtype=np.int64))
+    np.testing.assert_array_equal(observations["measurements"], [[3.0], [3.0]])
+
+
+def test_a_measure_by_import_path():
+    env = MeasurementWrapper(gym.make("CartPole-v1"), measure="sb3_dfp.common.wrappers:CumulativeReward")
+    assert isinstance(env.measure, CumulativeReward)
+    env = MeasurementWrapper(
+        gym.make("MountainCar-v0"), measure="sb3_dfp.envs.mountain_car.MountainCarMeasure", n_measurements=3
+    )
+    assert env.reset(seed=0)[0]["measurements"].shape == (3,)
+    with pytest.raises(ValueError, match="no importable measure"):
+        MeasurementWrapper(gym.make("CartPole-v1"), measure="no_such_package.measure")
+    with pytest.raises(TypeError, match="measure must be a function"):
+        MeasurementWrapper(gym.make("CartPole-v1"), measure=3)
 
 
 class DictObservationCorridor(gym.Wrapper):
@@ -122,19 +162,34 @@ def test_make_dfp_env_gives_an_env_its_measurements():
     np.testing.assert_array_equal(minigrid.reset(seed=0)[0]["goal"], [1.0, -1.0])
 
 
+def test_the_picture_env_of_mountain_car_is_its_entrys():
+    env = make_dfp_env("MountainCar-v0")
+    assert env.reset(seed=0)[0]["goal"].tolist() == [0.0, 0.0, 1.0, 4.0]
+    assert isinstance(env.env, gym.wrappers.RepeatAction) and env.env.num_repeats == 4
+
+
+def test_set_goal_reaches_the_measurements_of_an_auto_wrapped_vec_env():
+    with pytest.warns(UserWarning, match="cumulative reward"):
+        model = small_model(env=DummyVecEnv([lambda: gym.make("CartPole-v1")] * 2))
+    set_goal(model.get_env(), [-1.0], indices=[1])
+    np.testing.assert_array_equal(model.get_env().reset()["goal"], [[1.0], [-1.0]])
+
+
 @pytest.mark.parametrize(
     "indices", [None, 1, np.int64(1), [0, 2], (2,), range(1, 3), np.array([0, 1]), np.flatnonzero([0, 0, 0]), np.array(2)]
 )
 def test_set_goal_takes_every_index_form_of_sb3s_vec_env_methods(indices):
-    from sb3_dfp import set_goal
-
     env = make_vec_env(corridor_env, n_envs=3)
     set_goal(env, [0.0, 1.0, 0.0], indices=indices)
     changed = range(3) if indices is None else np.asarray(indices).reshape(-1).tolist()
-    for env_index, goal in enumerate(env.get_attr("goal")):
-        assert goal.tolist() == ([0.0, 1.0, 0.0] if env_index in changed else [1.0, 0.0, 0.0])
+    expected = [[0.0, 1.0, 0.0] if env_index in changed else [1.0, 0.0, 0.0] for env_index in range(3)]
+    assert [goal.tolist() for goal in env.get_attr("goal")] == expected
+    # and the observations show it
+    np.testing.assert_array_equal(env.reset()["goal"], expected)
     with pytest.raises(ValueError, match="indices must be env indices"):
         set_goal(env, [0.0, 1.0, 0.0], indices=np.array([True, False, True]))
+    with pytest.raises(ValueError, match=r"indices \[5\], outside the VecEnv's 0..2"):
+        set_goal(env, [0.0, 1.0, 0.0], indices=[5])
 
 
 class _Level(gym.Env):

@@ -1,4 +1,7 @@
-"""The RL Zoo integration at unit level: register(), the startup hook, the default files, the Optuna samplers."""
+"""
+The RL Zoo integration at unit level: register(), the startup hook, the default files, the entries'
+env kwargs, the Optuna samplers.
+"""
 
 import argparse
 import pkgutil
@@ -59,6 +62,23 @@ def test_register_adds_the_algorithms_samplers_and_default_files(tmp_path):
     for algo in ("dfp", "ensemble_dfp"):
         assert config(algo) == str(hyperparams_path(algo)) and hyperparams_path(algo).is_file()
     assert config("dqn").endswith("hyperparams/dqn.yml") and "sb3_dfp" not in config("dqn")
+
+
+def test_registering_leaves_the_zoos_command_line_as_given(monkeypatch):
+    arguments = ["enjoy", "--algo", "dfp", "--env", "MountainCar-v0"]
+    monkeypatch.setattr(sys, "argv", list(arguments))
+    monkeypatch.setattr(sys, "orig_argv", [sys.executable, "-m", "rl_zoo3.enjoy", *arguments[1:]])
+    register()
+    assert sys.argv == arguments
+
+
+def test_the_zoos_evaluation_env_takes_the_entrys_env_kwargs(tmp_path):
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    register()
+    manager = ExperimentManager(argparse.Namespace(), "dfp", "MiniGridDFP-Medium-v0", str(tmp_path), n_timesteps=300)
+    manager._preprocess_hyperparams(manager.read_hyperparameters()[0])
+    assert manager.eval_env_kwargs == manager.env_kwargs == {"goal_space": "pos-neg-sphere"}
 
 
 def test_the_zoos_learning_rate_schedule_decays_in_dfp(tmp_path):

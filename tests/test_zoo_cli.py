@@ -1,4 +1,7 @@
-"""The RL Zoo's own commands, run as a user runs them, from another folder."""
+"""
+The RL Zoo's own commands, run as a user runs them, from another folder (enjoy in this process
+where a test watches what the model is given).
+"""
 
 import json
 import os
@@ -6,6 +9,7 @@ import re
 import sys
 from pathlib import Path
 
+import numpy as np
 import optuna
 import pytest
 from conftest import FAST_ZOO, run, zoo
@@ -41,6 +45,36 @@ def test_train_then_enjoy_with_the_default_hyperparameters(tmp_path):
     assert "Mean reward" in output
     zoo("record_video", "--algo", "dfp", "--env", "MountainCar-v0", "-f", "logs", "-n", "100", "-o", "videos", folder=tmp_path)
     assert list((tmp_path / "videos").glob("*.mp4"))
+
+
+def test_a_goal_chosen_at_test_time_through_the_zoo(tmp_path, monkeypatch):
+    from rl_zoo3.enjoy import enjoy
+
+    # A model trained with sampled goals (the medium map's entry draws them per episode)
+    zoo(
+        "train", "--algo", "dfp", "--env", "MiniGridDFP-Medium-v0", "-n", "1100", "--seed", "0", "--num-threads", "1",
+        "--eval-freq", "-1", folder=tmp_path,
+    )  # fmt: skip
+    played, greedy = [], []
+    predict = DFP.predict
+
+    def spy(self, observation, state=None, episode_start=None, deterministic=False):
+        played.append(np.array(observation["goal"]))
+        greedy.append(deterministic)
+        return predict(self, observation, state, episode_start, deterministic)
+
+    monkeypatch.setattr(DFP, "predict", spy)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(
+        sys,
+        "argv",
+        ["enjoy", "--algo", "dfp", "--env", "MiniGridDFP-Medium-v0", "-f", "logs", "-n", "50", "--no-render",
+         "--env-kwargs", "goal:[1.0,0.0]"],
+    )  # fmt: skip
+    enjoy()
+    assert len(played) == 50 and all(greedy)
+    np.testing.assert_array_equal(np.concatenate(played), np.tile([[1.0, 0.0]], (50, 1)))
+    assert Path(tmp_path / "logs" / "dfp" / "MiniGridDFP-Medium-v0_1").is_dir()
 
 
 def test_any_discrete_env_trains_from_an_entry_with_only_policy_and_budget(tmp_path):
