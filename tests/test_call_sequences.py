@@ -282,3 +282,33 @@ def test_an_eval_callback_on_the_training_env_joins_no_episodes():
     check_every_stored_target(model)
     # (what the check reads: stored episodes ended where the evaluations moved the env)
     assert model.replay_buffer.timeouts[: model.replay_buffer.pos].sum() > 0
+
+
+class OwnMeasurements(gym.Env):
+    """An env that gives its own measurements (a step counter) and goal, without MeasurementWrapper."""
+
+    observation_space = spaces.Dict({"measurements": spaces.Box(-np.inf, np.inf, (1,)), "goal": spaces.Box(-1.0, 1.0, (1,))})
+    action_space = spaces.Discrete(2)
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        return {"measurements": np.array([self.steps], np.float32), "goal": np.ones(1, np.float32)}
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:
+        self.steps = 0
+        return self._observation(), {}
+
+    def step(self, action: int) -> tuple[dict, float, bool, bool, dict]:
+        self.steps += 1
+        return self._observation(), 1.0, self.steps >= 30, False, {}
+
+
+def test_an_env_with_its_own_measurements_evaluated_between_learn_calls_joins_no_episodes():
+    # DFP counts the calls of such an env itself (gymnasium env or VecEnv of them)
+    for env in (OwnMeasurements(), make_vec_env(OwnMeasurements, n_envs=2)):
+        model = DFP("MlpPolicy", env, learning_starts=10, future_steps=[1, 2], policy_kwargs=dict(stream_arch=[8]))
+        model.learn(15)
+        evaluate_policy(model, model.get_env(), n_eval_episodes=1)
+        model.learn(15, reset_num_timesteps=False)
+        samples = model.replay_buffer.sample(2000)
+        changes = samples.targets[samples.target_mask.bool()].numpy()
+        assert set(np.unique(changes).tolist()) <= {1.0, 2.0}

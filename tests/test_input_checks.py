@@ -247,8 +247,8 @@ def test_numbers_as_yaml_gives_them_are_read(model_class):
 
 @pytest.mark.parametrize("model_class", MODEL_LIST)
 def test_integers_as_strings_are_refused_and_floats_as_strings_read(model_class):
-    # SB3's own convention for train_freq, which it checks
-    with pytest.raises(ValueError, match="The frequency of `train_freq` must be an integer"):
+    # As SB3 refuses a string train_freq, with the package's message, at construction
+    with pytest.raises(ValueError, match=r"^train_freq must be an integer, got the string '4'"):
         small_model(model_class, train_freq="4")
     with pytest.raises(ValueError, match=r"^batch_size must be an integer, got the string '64'.*without quotes\.$"):
         small_model(model_class, batch_size="64")
@@ -393,3 +393,22 @@ def test_set_goal_checks_the_goal_before_it_reaches_a_worker():
 def test_an_action_space_dfp_cannot_use_is_refused_by_sb3s_own_check(model_class):
     with pytest.raises(AssertionError, match="only supports"):
         model_class("MlpPolicy", MeasurementWrapper(gym.make("Pendulum-v1")))
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        # SB3 only asserts inside learn()
+        (dict(train_freq=0), r"^train_freq must be an integer >= 1, got 0"),
+        (dict(train_freq=(-3, "step")), r"^train_freq must be an integer >= 1, got -3"),
+        # A layer of 0 passes nothing on (the goal would never reach the network); torch fails deep on -4
+        (dict(policy_kwargs=dict(SMALL_NET, goal_arch=[0])), r"^goal_arch must be layer sizes, integers >= 1"),
+        (dict(policy_kwargs=dict(SMALL_NET, perception_arch=[16, 0])), r"^perception_arch must be layer sizes"),
+        (dict(policy_kwargs=dict(SMALL_NET, stream_arch=[-4])), r"^stream_arch must be layer sizes"),
+        (dict(policy_kwargs=dict(measurement_arch=[16], goal_arch=[16], net_arch=[0])), r"^net_arch must be layer sizes"),
+    ],
+)
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_frequencies_and_layer_sizes_are_checked_at_construction(model_class, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        small_model(model_class, **kwargs)

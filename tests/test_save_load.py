@@ -352,3 +352,15 @@ def test_a_policy_file_names_the_policy_class_that_loads_it(tmp_path):
     with pytest.raises(ValueError, match=r"that is a DFPPolicy's network \(load a saved policy with DFPPolicy.load\)"):
         EnsembleDFPPolicy.load(tmp_path / "dfp_policy")
     assert EnsembleDFPPolicy.load(tmp_path / "ensemble_policy").ensemble_size == 5
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_parameters_of_other_network_values_are_refused_from_a_dict_too(model_class):
+    # The network values travel in the policy's state dict (its extra state), so get_parameters() carries them
+    model, other = small_model(model_class), small_model(model_class, measurement_scales=[10.0] * 3)
+    with pytest.raises(ValueError, match=r"This model has values .*'measurement_scales': \(\(1.0, 1.0, 1.0\), \(10.0,"):
+        other.set_parameters(model.get_parameters())
+    same = small_model(model_class, seed=3)
+    same.set_parameters(model.get_parameters())
+    obs = random_observations(4)
+    np.testing.assert_array_equal(same.predict_future(obs), model.predict_future(obs))

@@ -1,6 +1,8 @@
 """The policy base shared by DFP and Ensemble-DFP: the network, its moving average, the goal argmax."""
 
 import copy
+import dataclasses
+import numbers
 from typing import Any, ClassVar
 
 import numpy as np
@@ -100,6 +102,12 @@ class BaseDFPPolicy(BasePolicy):
                 f"{type(self).__name__} cannot predict with {network_values.ensemble_size} copies of the streams: "
                 f"that is a {right_class}'s network (load a saved policy with {right_class}.load)."
             )
+        for name, sizes in dict(
+            perception_arch=perception_arch, measurement_arch=measurement_arch, goal_arch=goal_arch,
+            stream_arch=stream_arch, net_arch=net_arch,
+        ).items():  # fmt: skip
+            if sizes is not None and not all(isinstance(size, numbers.Integral) and size >= 1 for size in sizes):
+                raise ValueError(f"{name} must be layer sizes, integers >= 1 (a layer of 0 passes nothing on), got {sizes!r}.")
         if net_arch is not None and stream_arch is not None and list(net_arch) != list(stream_arch):
             raise ValueError(
                 f"net_arch={net_arch!r} and stream_arch={stream_arch!r} name the same layers (those after the input "
@@ -264,6 +272,15 @@ class BaseDFPPolicy(BasePolicy):
     def obs_to_tensor(self, observation: np.ndarray | dict[str, np.ndarray]) -> tuple[PyTorchObs, bool]:
         check_observation(observation, self.observation_space)
         return super().obs_to_tensor(observation)
+
+    def get_extra_state(self) -> dict[str, Any]:
+        # The network values travel with the weights (in the state dict, as plain values): weights loaded
+        # into a policy of other values (set_parameters, from a file or a dict) are refused
+        return {"network_values": dataclasses.asdict(self.network_values)}
+
+    def set_extra_state(self, state: dict[str, Any]) -> None:
+        saved = NetworkValues(**state["network_values"])
+        saved.refuse_changes("This model has", **dataclasses.asdict(self.network_values))
 
     def set_training_mode(self, mode: bool) -> None:
         # Called before every action and every update: skip walking the modules when nothing changes

@@ -93,7 +93,73 @@ def own_measure(measure: MeasureFunction | str | type[Measure] | None) -> Measur
     return copy.deepcopy(measure) if isinstance(measure, Measure) else measure
 
 
-class MeasurementWrapper(gym.Wrapper):
+class EnvCallCounter(gym.Wrapper):
+    """
+    Count the env's resets and steps, whoever makes them, in ``info["env_calls"]``: a model learns from
+    it that another caller (an evaluation on its training env) moved the env between two of its steps,
+    and ends its stored episode there. DFP adds it to an env that gives its own measurements;
+    :class:`MeasurementWrapper` counts as it does.
+
+    :param env: the env to count the calls of
+    """
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        self.env_calls = 0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        observation, info = self.env.reset(seed=seed, options=options)
+        self.env_calls += 1
+        return observation, {**info, ENV_CALLS_KEY: self.env_calls}
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        self.env_calls += 1
+        return observation, reward, terminated, truncated, {**info, ENV_CALLS_KEY: self.env_calls}
+
+
+class VecEnvCallCounter(VecEnvWrapper):
+    """
+    The VecEnv counterpart of :class:`EnvCallCounter`: each env's resets and steps in ``info["env_calls"]``.
+
+    :param venv: the VecEnv to count the calls of
+    :param observation_space: the observation space, if a subclass changes it
+    """
+
+    def __init__(self, venv: VecEnv, observation_space: spaces.Space | None = None):
+        super().__init__(venv, observation_space=observation_space)
+        self.env_calls = np.zeros(self.num_envs, dtype=np.int64)
+
+    def reset(self) -> VecEnvObs:
+        self.env_calls += 1
+        return self.venv.reset()
+
+    def step_wait(self) -> VecEnvStepReturn:
+        observations, rewards, dones, infos = self.venv.step_wait()
+        self.env_calls += 1
+        for info, calls in zip(infos, self.env_calls.tolist(), strict=True):
+            info[ENV_CALLS_KEY] = calls
+        # (the VecEnv resets an env whose episode ended: a call the next step's count includes)
+        self.env_calls[dones] += 1
+        return observations, rewards, dones, infos
+
+
+def counts_env_calls(env: gym.Env | VecEnv) -> bool:
+    """Whether the env (every env of a VecEnv) counts its calls in ``info["env_calls"]``."""
+    if isinstance(env, VecEnv):
+        while isinstance(env, VecEnvWrapper):
+            if isinstance(env, VecEnvCallCounter):
+                return True
+            env = env.venv
+        return all(env.env_is_wrapped(EnvCallCounter))
+    while isinstance(env, gym.Wrapper):
+        if isinstance(env, EnvCallCounter):
+            return True
+        env = env.env
+    return False
+
+
+class MeasurementWrapper(EnvCallCounter):
     """
     Give an env DFP's dict observation: ``measurements`` (a few scalars whose future changes DFP
     predicts), ``goal`` (the weight of each measurement in the objective) and, unless told
@@ -146,8 +212,6 @@ class MeasurementWrapper(gym.Wrapper):
         self.keep_observation = keep_observation
         self.reward_from_goal = reward_from_goal
         self._last_measurements = np.zeros(self.n_measurements, dtype=MEASUREMENTS_DTYPE)
-        # Every reset and step of this env, by the model or by anyone else (ENV_CALLS_KEY)
-        self.env_calls = 0
 
         measurement_space = spaces.Box(-np.inf, np.inf, shape=(self.n_measurements,), dtype=MEASUREMENTS_DTYPE)
         goal_space_box = spaces.Box(-np.inf, np.inf, shape=(self.n_measurements,), dtype=np.float32)
@@ -205,27 +269,24 @@ class MeasurementWrapper(gym.Wrapper):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, Any]]:
-        observation, info = self.env.reset(seed=seed, options=options)
+        observation, info = super().reset(seed=seed, options=options)
         if isinstance(self.measure, Measure):
             self.measure.reset()
         if self.goal_space is not None:
             self.goal = self._draw_goal(self.goal_space)
         self._last_measurements = self._measurements(observation, 0.0, info)
-        self.env_calls += 1
-        return self._dict_observation(observation, self._last_measurements), {**info, ENV_CALLS_KEY: self.env_calls}
+        return self._dict_observation(observation, self._last_measurements), info
 
     def step(self, action: Any) -> tuple[dict[str, Any], SupportsFloat, bool, bool, dict[str, Any]]:
-        observation, reward, terminated, truncated, info = self.env.step(action)
+        observation, reward, terminated, truncated, info = super().step(action)
         measurements = self._measurements(observation, reward, info)
         if self.reward_from_goal:
             reward = float(self.goal @ (measurements - self._last_measurements))
         self._last_measurements = measurements
-        self.env_calls += 1
-        info = {**info, ENV_CALLS_KEY: self.env_calls}
         return self._dict_observation(observation, measurements), reward, terminated, truncated, info
 
 
-class VecCumulativeReward(VecEnvWrapper):
+class VecCumulativeReward(VecEnvCallCounter):
     """
     The VecEnv counterpart of ``MeasurementWrapper(env)`` with its defaults: each env's episode
     return so far is the only measurement, the goal is [1], and the VecEnv's own observation is
@@ -246,8 +307,6 @@ class VecCumulativeReward(VecEnvWrapper):
         super().__init__(venv, observation_space=observation_space)
         self.episode_returns = np.zeros(self.num_envs, dtype=MEASUREMENTS_DTYPE)
         self.goals = np.ones((self.num_envs, 1), dtype=np.float32)
-        # Per env, every reset and step, by the model or by anyone else (ENV_CALLS_KEY)
-        self.env_calls = np.zeros(self.num_envs, dtype=np.int64)
 
     def set_goal(self, goal: Sequence[float] | np.ndarray, indices: Sequence[int] | None = None) -> None:
         """
@@ -266,11 +325,10 @@ class VecCumulativeReward(VecEnvWrapper):
 
     def reset(self) -> VecEnvObs:
         self.episode_returns[:] = 0.0
-        self.env_calls += 1
-        return self._dict_observation(self.venv.reset(), self.episode_returns)
+        return self._dict_observation(super().reset(), self.episode_returns)
 
     def step_wait(self) -> VecEnvStepReturn:
-        observations, rewards, dones, infos = self.venv.step_wait()
+        observations, rewards, dones, infos = super().step_wait()
         self.episode_returns += rewards
         for env_index in np.flatnonzero(dones):
             # The episode's last observation, which the replay buffer stores as the next one
@@ -280,11 +338,6 @@ class VecCumulativeReward(VecEnvWrapper):
                 )
                 infos[env_index]["terminal_observation"] = {key: value[0] for key, value in last.items()}
         self.episode_returns[dones] = 0.0
-        self.env_calls += 1
-        for info, calls in zip(infos, self.env_calls.tolist(), strict=True):
-            info[ENV_CALLS_KEY] = calls
-        # (the VecEnv resets an env whose episode ended: a call the next step's count includes)
-        self.env_calls[dones] += 1
         return self._dict_observation(observations, self.episode_returns), rewards, dones, infos
 
 

@@ -13,7 +13,6 @@ from stable_baselines3.common.base_class import BaseAlgorithm, maybe_make_env
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.preprocessing import get_obs_shape
-from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
 from stable_baselines3.common.utils import LinearSchedule, obs_as_tensor, polyak_update, update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
@@ -24,7 +23,13 @@ from sb3_dfp.common.exploration import HeldRandomActions, epsilon_greedy
 from sb3_dfp.common.parameters import DEFAULT_FUTURE_STEPS, NetworkValues, as_float, as_int, check_future_steps
 from sb3_dfp.common.policies import BaseDFPPolicy
 from sb3_dfp.common.utils import masked_mse_loss, objective_statistics, refuse_owned_kwargs
-from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward
+from sb3_dfp.common.wrappers import (
+    EnvCallCounter,
+    MeasurementWrapper,
+    VecCumulativeReward,
+    VecEnvCallCounter,
+    counts_env_calls,
+)
 from sb3_dfp.dfp.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 SelfDFP = TypeVar("SelfDFP", bound="DFP")
@@ -206,6 +211,9 @@ class DFP(OffPolicyAlgorithm):
                 stacklevel=2,
             )
             env = VecCumulativeReward(env) if isinstance(env, VecEnv) else MeasurementWrapper(env)
+        elif not counts_env_calls(env):
+            # (an env with its own measurements: counted, so that an evaluation on it ends the stored episode)
+            env = VecEnvCallCounter(env) if isinstance(env, VecEnv) else EnvCallCounter(env)
         check_dfp_env(env)
         return BaseAlgorithm._wrap_env(env, verbose, monitor_wrapper)
 
@@ -243,6 +251,8 @@ class DFP(OffPolicyAlgorithm):
         self.measurement_scales, self.measurement_input_scales = asked.measurement_scales, asked.measurement_input_scales
         for name, minimum in INTEGER_PARAMETERS.items():
             setattr(self, name, as_int(name, getattr(self, name), minimum=minimum))
+        # (SB3 converts train_freq itself, an int or (frequency, unit), and only asserts it inside learn())
+        as_int("train_freq", self.train_freq[0] if isinstance(self.train_freq, tuple) else self.train_freq, minimum=1)
         if not callable(self.learning_rate):
             # (0 is allowed: the RL Zoo's enjoy loads a model with learning_rate=0)
             self.learning_rate = as_float("learning_rate", self.learning_rate, low=0.0)
@@ -336,21 +346,6 @@ class DFP(OffPolicyAlgorithm):
         # The exploration rate follows the schedule it is given
         model.exploration_rate = model.exploration_schedule(model._current_progress_remaining)
         return model
-
-    def set_parameters(
-        self,
-        load_path_or_dict: str | pathlib.Path | io.BufferedIOBase | dict[str, Any],
-        exact_match: bool = True,
-        device: th.device | str = "auto",
-    ) -> None:
-        """See SB3's ``set_parameters()``; a file saved with other network values is refused."""
-        if isinstance(load_path_or_dict, dict):
-            return super().set_parameters(load_path_or_dict, exact_match, device)
-        data, params, _ = load_from_zip_file(load_path_or_dict, device=device)
-        saved = (data or {}).get("network_values")
-        if saved is not None:
-            saved.refuse_changes("This model has", **dataclasses.asdict(self.network_values))
-        return super().set_parameters(params, exact_match, device)
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         # As DQN: the optimizer's state too, so that training resumes where it stopped
