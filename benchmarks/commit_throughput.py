@@ -15,6 +15,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from benchmark_utils import manifest, report
+
 # Settings by name: the env and the keyword arguments, in the public API both trees share
 SETTINGS = {
     "DFP, MountainCar (matched settings)": ("DFP", "mountain_car", {}),
@@ -54,6 +56,11 @@ def timed_run(tree: Path, setting: str, steps: int, seed: int) -> float:
     return result["steps_per_second"]
 
 
+def _git_head(tree: Path) -> str:
+    """The commit a source tree is at."""
+    return subprocess.run(["git", "rev-parse", "HEAD"], cwd=tree, capture_output=True, text=True).stdout.strip()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("before", type=Path, help="source tree of the change's parent")
@@ -61,6 +68,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=10_000)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
+    parser.add_argument("--out", type=Path, help="append each setting's line, with its manifest, to this JSON-lines file")
     args = parser.parse_args()
     for setting in args.settings:
         speeds: dict[str, list[float]] = {"before": [], "after": []}
@@ -68,8 +76,11 @@ def main() -> None:
             for name, tree in (("before", args.before), ("after", args.after)):
                 speeds[name].append(timed_run(tree, setting, args.steps, seed))
         before, after = statistics.median(speeds["before"]), statistics.median(speeds["after"])
-        print(json.dumps({"setting": setting, "steps": args.steps, "before": speeds["before"], "after": speeds["after"],
-                          "ratio_of_medians": after / before}), flush=True)  # fmt: skip
+        trees = {name: _git_head(tree) for name, tree in (("before", args.before), ("after", args.after))}
+        result = {"setting": setting, "steps": args.steps, "trees": trees, "before": speeds["before"],
+                  "after": speeds["after"], "ratio_of_medians": after / before}  # fmt: skip
+        hyperparameters = {**MATCHED, **SETTINGS[setting][2]}
+        report({**result, "manifest": manifest(list(range(args.repeats)), hyperparameters, setting=setting)}, args.out)
 
 
 if __name__ == "__main__":
