@@ -312,3 +312,13 @@ def test_an_env_with_its_own_measurements_evaluated_between_learn_calls_joins_no
         samples = model.replay_buffer.sample(2000)
         changes = samples.targets[samples.target_mask.bool()].numpy()
         assert set(np.unique(changes).tolist()) <= {1.0, 2.0}
+
+
+def test_an_eval_callback_on_the_vec_env_the_user_holds_joins_no_episodes():
+    # The envs of a DummyVecEnv with their own measurements count their calls: the user's own VecEnv object,
+    # evaluated as it is (below model.get_env()'s wrappers), is counted too
+    env = DummyVecEnv([OwnMeasurements])
+    model = DFP("MlpPolicy", env, learning_starts=10, future_steps=[1, 2], policy_kwargs=dict(stream_arch=[8]))
+    model.learn(200, callback=EvalCallback(env, eval_freq=31, n_eval_episodes=1, verbose=0))
+    samples = model.replay_buffer.sample(2000)
+    assert set(np.unique(samples.targets[samples.target_mask.bool()].numpy()).tolist()) <= {1.0, 2.0}

@@ -249,3 +249,15 @@ def test_targets_keep_the_measurements_precision(make_env, expected_last):
     samples = buffer._get_samples(rows, np.zeros(5, dtype=int), *buffer._find_episode_end(rows, np.zeros(5, dtype=int)))
     np.testing.assert_allclose(samples.targets[:, -1, 0].numpy(), expected_last, rtol=1e-6)
     np.testing.assert_allclose(samples.targets[:, 0, 0].numpy(), expected_last / 32, rtol=1e-6)
+
+
+def test_set_goal_on_an_env_whose_goal_is_its_own_names_the_fix():
+    class OwnGoal(gym.Env):
+        observation_space = spaces.Dict({"measurements": spaces.Box(-1, 1, (1,)), "goal": spaces.Box(-1, 1, (1,))})
+        action_space = spaces.Discrete(2)
+
+    from sb3_dfp import set_goal
+
+    for env in (OwnGoal(), make_vec_env(OwnGoal, n_envs=2)):
+        with pytest.raises(ValueError, match="This env has no set_goal: its goal is its own"):
+            set_goal(env, [0.5])

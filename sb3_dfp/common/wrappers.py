@@ -9,7 +9,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from sb3_dfp.common.contract import (
@@ -157,6 +157,22 @@ def counts_env_calls(env: gym.Env | VecEnv) -> bool:
             return True
         env = env.env
     return False
+
+
+def with_env_call_count(env: gym.Env | VecEnv) -> gym.Env | VecEnv:
+    """
+    The env, counting its calls in ``info["env_calls"]``: as it is if it counts them; the envs of a
+    ``DummyVecEnv`` wrapped in place (so that a caller of the VecEnv the user holds is counted too);
+    any other VecEnv under a :class:`VecEnvCallCounter` (a caller that steps it from below is not seen).
+    """
+    if counts_env_calls(env):
+        return env
+    if not isinstance(env, VecEnv):
+        return EnvCallCounter(env)
+    if isinstance(env.unwrapped, DummyVecEnv):
+        env.unwrapped.envs = [EnvCallCounter(sub_env) for sub_env in env.unwrapped.envs]
+        return env
+    return VecEnvCallCounter(env)
 
 
 class MeasurementWrapper(EnvCallCounter):
@@ -370,6 +386,18 @@ def set_goal(
         if isinstance(venv, VecCumulativeReward):
             venv.set_goal(checked, indices)
         else:
+            if not env.has_attr("set_goal"):
+                raise ValueError(_NO_SET_GOAL)
             env.env_method("set_goal", checked, indices=indices)
     else:
-        env.get_wrapper_attr("set_goal")(checked)
+        try:
+            setter = env.get_wrapper_attr("set_goal")
+        except AttributeError:
+            raise ValueError(_NO_SET_GOAL) from None
+        setter(checked)
+
+
+_NO_SET_GOAL = (
+    "This env has no set_goal: its goal is its own (a Dict observation without MeasurementWrapper). Give it a "
+    "set_goal(goal) method, or build it with sb3_dfp.MeasurementWrapper, whose goal set_goal can change."
+)

@@ -23,13 +23,7 @@ from sb3_dfp.common.exploration import HeldRandomActions, epsilon_greedy
 from sb3_dfp.common.parameters import DEFAULT_FUTURE_STEPS, NetworkValues, as_float, as_int, check_future_steps
 from sb3_dfp.common.policies import BaseDFPPolicy
 from sb3_dfp.common.utils import masked_mse_loss, objective_statistics, refuse_owned_kwargs
-from sb3_dfp.common.wrappers import (
-    EnvCallCounter,
-    MeasurementWrapper,
-    VecCumulativeReward,
-    VecEnvCallCounter,
-    counts_env_calls,
-)
+from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward, with_env_call_count
 from sb3_dfp.dfp.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 SelfDFP = TypeVar("SelfDFP", bound="DFP")
@@ -211,9 +205,9 @@ class DFP(OffPolicyAlgorithm):
                 stacklevel=2,
             )
             env = VecCumulativeReward(env) if isinstance(env, VecEnv) else MeasurementWrapper(env)
-        elif not counts_env_calls(env):
+        else:
             # (an env with its own measurements: counted, so that an evaluation on it ends the stored episode)
-            env = VecEnvCallCounter(env) if isinstance(env, VecEnv) else EnvCallCounter(env)
+            env = with_env_call_count(env)
         check_dfp_env(env)
         return BaseAlgorithm._wrap_env(env, verbose, monitor_wrapper)
 
