@@ -2,7 +2,14 @@ import os
 
 from sb3_dfp.common.buffers import EventReplayBuffer, MultiHorizonReplayBuffer
 from sb3_dfp.common.evaluation import evaluate_goals
-from sb3_dfp.common.wrappers import CumulativeReward, Measure, MeasurementWrapper, VecCumulativeReward, set_goal
+from sb3_dfp.common.wrappers import (
+    CumulativeReward,
+    EnvCallCounter,
+    Measure,
+    MeasurementWrapper,
+    VecCumulativeReward,
+    set_goal,
+)
 from sb3_dfp.dfp import DFP
 from sb3_dfp.ensemble_dfp import EnsembleDFP, most_uncertain_action
 from sb3_dfp.envs import MountainCarMeasurements  # also registers the MiniGrid and ViZDoom ids
@@ -16,6 +23,7 @@ __all__ = [
     "DFP",
     "CumulativeReward",
     "EnsembleDFP",
+    "EnvCallCounter",
     "EventReplayBuffer",
     "Measure",
     "MeasurementWrapper",

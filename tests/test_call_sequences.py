@@ -19,6 +19,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from gymnasium import spaces
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
@@ -28,7 +29,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-from sb3_dfp import DFP, EnsembleDFP, MeasurementWrapper, set_goal
+from sb3_dfp import DFP, EnsembleDFP, EnvCallCounter, MeasurementWrapper, set_goal
 from sb3_dfp.common.policies import goal_objective
 
 N_EXAMPLES = int(os.environ.get("CALL_SEQUENCES_EXAMPLES", "20"))
@@ -322,3 +323,18 @@ def test_an_eval_callback_on_the_vec_env_the_user_holds_joins_no_episodes():
     model.learn(200, callback=EvalCallback(env, eval_freq=31, n_eval_episodes=1, verbose=0))
     samples = model.replay_buffer.sample(2000)
     assert set(np.unique(samples.targets[samples.target_mask.bool()].numpy()).tolist()) <= {1.0, 2.0}
+
+
+def test_a_subprocess_vec_env_of_envs_with_their_own_measurements_counts_or_is_refused():
+    # Its envs cannot be wrapped from the main process, and a counter above it misses a caller of the VecEnv itself
+    make = dict(n_envs=2, vec_env_cls=SubprocVecEnv, vec_env_kwargs=dict(start_method="fork"))
+    uncounted = make_vec_env(OwnMeasurements, **make)
+    with pytest.raises(ValueError, match=r"wrap each env with sb3_dfp.EnvCallCounter, e.g. make_vec_env"):
+        DFP("MlpPolicy", uncounted)
+    uncounted.close()
+    env = make_vec_env(OwnMeasurements, wrapper_class=EnvCallCounter, **make)
+    model = DFP("MlpPolicy", env, learning_starts=10, future_steps=[1, 2], policy_kwargs=dict(stream_arch=[8]))
+    model.learn(100, callback=EvalCallback(env, eval_freq=17, n_eval_episodes=1, verbose=0))
+    samples = model.replay_buffer.sample(2000)
+    assert set(np.unique(samples.targets[samples.target_mask.bool()].numpy()).tolist()) <= {1.0, 2.0}
+    env.close()

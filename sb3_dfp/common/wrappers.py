@@ -161,9 +161,10 @@ def counts_env_calls(env: gym.Env | VecEnv) -> bool:
 
 def with_env_call_count(env: gym.Env | VecEnv) -> gym.Env | VecEnv:
     """
-    The env, counting its calls in ``info["env_calls"]``: as it is if it counts them; the envs of a
-    ``DummyVecEnv`` wrapped in place (so that a caller of the VecEnv the user holds is counted too);
-    any other VecEnv under a :class:`VecEnvCallCounter` (a caller that steps it from below is not seen).
+    The env, counting its calls in ``info["env_calls"]``: as it is if it counts them, an env wrapped by
+    :class:`EnvCallCounter`, the envs of a ``DummyVecEnv`` wrapped in place (so that a caller of the VecEnv
+    the user holds is counted too). The envs of another VecEnv (``SubprocVecEnv``) cannot be wrapped from
+    here, and a counter above it would miss a caller of the VecEnv itself: refused, with the fix.
     """
     if counts_env_calls(env):
         return env
@@ -172,7 +173,12 @@ def with_env_call_count(env: gym.Env | VecEnv) -> gym.Env | VecEnv:
     if isinstance(env.unwrapped, DummyVecEnv):
         env.unwrapped.envs = [EnvCallCounter(sub_env) for sub_env in env.unwrapped.envs]
         return env
-    return VecEnvCallCounter(env)
+    raise ValueError(
+        f"The envs of this {type(env.unwrapped).__name__} give their own measurements and do not count their "
+        "resets and steps, which DFP needs to end a stored episode where another caller (an evaluation) moves "
+        "the env: wrap each env with sb3_dfp.EnvCallCounter, e.g. make_vec_env(env_id, n_envs, "
+        "vec_env_cls=SubprocVecEnv, wrapper_class=sb3_dfp.EnvCallCounter), or build them with MeasurementWrapper."
+    )
 
 
 class MeasurementWrapper(EnvCallCounter):
