@@ -338,3 +338,35 @@ def test_a_subprocess_vec_env_of_envs_with_their_own_measurements_counts_or_is_r
     samples = model.replay_buffer.sample(2000)
     assert set(np.unique(samples.targets[samples.target_mask.bool()].numpy()).tolist()) <= {1.0, 2.0}
     env.close()
+
+
+class PlainSteps(gym.Env):
+    """Reward 1 a step, 10-step episodes, a plain observation: DFP's measurement is its return so far."""
+
+    observation_space = spaces.Box(0.0, 100.0, (1,), np.float32)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        self.steps = 0
+        return np.zeros(1, np.float32), {}
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+        self.steps += 1
+        return np.array([self.steps], np.float32), 1.0, self.steps >= 10, False, {}
+
+
+def test_a_plain_vec_env_the_user_steps_between_learn_calls_joins_no_episodes():
+    # The auto-wrapped return is counted inside the DummyVecEnv's envs: stepping the user's own object is seen
+    env = DummyVecEnv([PlainSteps])
+    with pytest.warns(UserWarning, match="cumulative reward"):
+        model = DFP("MlpPolicy", env, learning_starts=20, future_steps=[1, 2, 4], policy_kwargs=dict(stream_arch=[8]))
+    model.learn(100)
+    for _ in range(5):
+        env.step(np.array([0]))
+    model.learn(100, reset_num_timesteps=False)
+    samples = model.replay_buffer.sample(2000)
+    steps = samples.observations["observation"][:, 0].numpy()
+    for offset_index, offset in enumerate(model.future_steps):
+        known = samples.target_mask[:, offset_index].bool().numpy()
+        true_change = np.minimum(steps + offset, 10) - steps
+        np.testing.assert_array_equal(samples.targets[known, offset_index, 0].numpy(), true_change[known])

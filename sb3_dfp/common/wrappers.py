@@ -138,7 +138,8 @@ class VecEnvCallCounter(VecEnvWrapper):
         observations, rewards, dones, infos = self.venv.step_wait()
         self.env_calls += 1
         for info, calls in zip(infos, self.env_calls.tolist(), strict=True):
-            info[ENV_CALLS_KEY] = calls
+            # (a count from inside the envs wins: it also sees a caller of the VecEnv below this wrapper)
+            info.setdefault(ENV_CALLS_KEY, calls)
         # (the VecEnv resets an env whose episode ended: a call the next step's count includes)
         self.env_calls[dones] += 1
         return observations, rewards, dones, infos
@@ -159,6 +160,15 @@ def counts_env_calls(env: gym.Env | VecEnv) -> bool:
     return False
 
 
+def count_inside(env: VecEnv) -> bool:
+    """Wrap a ``DummyVecEnv``'s envs in place with :class:`EnvCallCounter`; whether it could (not a ``SubprocVecEnv``'s)."""
+    inner = env.unwrapped
+    if not isinstance(inner, DummyVecEnv):
+        return False
+    inner.envs = [sub_env if counts_env_calls(sub_env) else EnvCallCounter(sub_env) for sub_env in inner.envs]
+    return True
+
+
 def with_env_call_count(env: gym.Env | VecEnv) -> gym.Env | VecEnv:
     """
     The env, counting its calls in ``info["env_calls"]``: as it is if it counts them, an env wrapped by
@@ -170,8 +180,7 @@ def with_env_call_count(env: gym.Env | VecEnv) -> gym.Env | VecEnv:
         return env
     if not isinstance(env, VecEnv):
         return EnvCallCounter(env)
-    if isinstance(env.unwrapped, DummyVecEnv):
-        env.unwrapped.envs = [EnvCallCounter(sub_env) for sub_env in env.unwrapped.envs]
+    if count_inside(env):
         return env
     raise ValueError(
         f"The envs of this {type(env.unwrapped).__name__} give their own measurements and do not count their "

@@ -23,7 +23,7 @@ from sb3_dfp.common.exploration import HeldRandomActions, epsilon_greedy
 from sb3_dfp.common.parameters import DEFAULT_FUTURE_STEPS, NetworkValues, as_float, as_int, check_future_steps
 from sb3_dfp.common.policies import BaseDFPPolicy
 from sb3_dfp.common.utils import masked_mse_loss, objective_statistics, refuse_owned_kwargs
-from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward, with_env_call_count
+from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward, count_inside, with_env_call_count
 from sb3_dfp.dfp.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 SelfDFP = TypeVar("SelfDFP", bound="DFP")
@@ -204,7 +204,12 @@ class DFP(OffPolicyAlgorithm):
                 "sb3_dfp.MeasurementWrapper to choose the measurements.",
                 stacklevel=2,
             )
-            env = VecCumulativeReward(env) if isinstance(env, VecEnv) else MeasurementWrapper(env)
+            if isinstance(env, VecEnv):
+                # (counted inside the envs where it can be: a caller of the VecEnv the user holds is seen too)
+                count_inside(env)
+                env = VecCumulativeReward(env)
+            else:
+                env = MeasurementWrapper(env)
         else:
             # (an env with its own measurements: counted, so that an evaluation on it ends the stored episode)
             env = with_env_call_count(env)
