@@ -9,7 +9,8 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
+from stable_baselines3.common.env_util import is_wrapped
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, is_vecenv_wrapped
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from sb3_dfp.common.contract import (
@@ -148,16 +149,8 @@ class VecEnvCallCounter(VecEnvWrapper):
 def counts_env_calls(env: gym.Env | VecEnv) -> bool:
     """Whether the env (every env of a VecEnv) counts its calls in ``info["env_calls"]``."""
     if isinstance(env, VecEnv):
-        while isinstance(env, VecEnvWrapper):
-            if isinstance(env, VecEnvCallCounter):
-                return True
-            env = env.venv
-        return all(env.env_is_wrapped(EnvCallCounter))
-    while isinstance(env, gym.Wrapper):
-        if isinstance(env, EnvCallCounter):
-            return True
-        env = env.env
-    return False
+        return is_vecenv_wrapped(env, VecEnvCallCounter) or all(env.env_is_wrapped(EnvCallCounter))
+    return is_wrapped(env, EnvCallCounter)
 
 
 def count_inside(env: VecEnv) -> bool:
