@@ -24,8 +24,8 @@ of the ``dfp-example`` lines of a results file instead of training.
     python benchmarks/own_env.py --setup dfp-defaults dfp-example dqn --seeds 100 101 102 --out results.jsonl
     python benchmarks/own_env.py --plot results.jsonl --picture goals.png
 
-The measure is importable for the RL Zoo's ``env_wrapper`` as ``own_env:AcrobotMeasure`` with this
-folder on ``PYTHONPATH``.
+The measure is the package's :class:`sb3_dfp.envs.AcrobotMeasure` (the zoo entry's
+``sb3_dfp.envs.AcrobotMeasurements``).
 """
 
 import argparse
@@ -47,9 +47,10 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_dfp import DFP, Measure, MeasurementWrapper, evaluate_goals
+from sb3_dfp import DFP, MeasurementWrapper, evaluate_goals
 from sb3_dfp.common.contract import GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY
 from sb3_dfp.common.utils import objective_statistics
+from sb3_dfp.envs import AcrobotMeasure
 
 ENV_ID = "Acrobot-v1"
 SETUPS = ("dfp-defaults", "dfp-example", "dqn")
@@ -57,46 +58,6 @@ BUDGET = 50_000  # env steps, for every setup (the default of --budget)
 ACTION_REPEAT = 1  # the example's: an action every env step (docs/reports/own_env_acrobot_action_repeat.md)
 EVALUATION_SEED = 10_000  # episode i of every evaluation starts from reset(seed=EVALUATION_SEED + i)
 TRACED_EPISODES = 3  # the first episodes' tip heights go to the results, for the picture
-
-# Acrobot's constants (gymnasium's AcrobotEnv): both links 1 kg, 1 m, centre of mass halfway, inertia 1
-_GRAVITY = 9.8
-_UPRIGHT_ENERGY = _GRAVITY * (1.5 + 0.5)  # both links straight up, at rest: the largest potential energy
-
-
-class AcrobotMeasure(Measure):
-    """
-    Acrobot-v1's measurements, computed from its observation [cos t1, sin t1, cos t2, sin t2, w1, w2]:
-
-    - ``height``: the tip's height ``-cos(t1) - cos(t1 + t2)``, in [-2, 2]; the episode ends (the
-      goal) once it is above 1, so no state that goes on is higher than the goal;
-    - ``energy``: the mechanical energy (J) of the two links, potential plus kinetic. It is kept
-      without torque, so only the actions change it, and it grows swing after swing while the tip
-      is still far from the line: it moves within DFP's horizon where the return does not. Capped
-      at the upright-at-rest energy, which it also takes at the goal, so that reaching the goal is
-      worth at least as much energy as any swing that goes on;
-    - ``return``: the episode's reward so far (-1 per env step until the goal).
-    """
-
-    n_measurements = 3
-    names = ("height", "energy", "return")
-
-    def __init__(self) -> None:
-        self.episode_return = 0.0
-
-    def reset(self) -> None:
-        self.episode_return = 0.0
-
-    def __call__(self, observation: Any, reward: float, info: dict[str, Any]) -> np.ndarray:
-        self.episode_return += reward
-        cos1, sin1, cos2, sin2, w1, w2 = (float(value) for value in observation)
-        cos12 = cos1 * cos2 - sin1 * sin2  # cos(t1 + t2)
-        height = -cos1 - cos12
-        potential = -_GRAVITY * (1.5 * cos1 + 0.5 * cos12)
-        # The links' inertia matrix (gymnasium's d1, d2 and m2 lc2^2 + I2) applied to the velocities
-        kinetic = 0.5 * ((3.5 + cos2) * w1**2 + 2 * (1.25 + 0.5 * cos2) * w1 * w2 + 1.25 * w2**2)
-        energy = _UPRIGHT_ENERGY if height > 1.0 else min(potential + kinetic, _UPRIGHT_ENERGY)
-        return np.array([height, energy, self.episode_return], dtype=np.float32)
-
 
 # The worked example's settings: chosen on seeds 0-2 (docs/reports/own_env_acrobot.md), then an action every
 # env step and learning from 1,000, and weight averaging (own_env_acrobot_action_repeat.md); 50,000 actions
@@ -154,7 +115,7 @@ def build(
         env = make_vec_env(ENV_ID, seed=seed, wrapper_class=example_wrapper, wrapper_kwargs=dict(action_repeat=action_repeat))
         model = DFP("MlpPolicy", env, seed=seed, **{**EXAMPLE_HYPERPARAMETERS, **overrides})
         wrappers = [f"gymnasium.wrappers.RepeatAction(num_repeats={action_repeat})"] if action_repeat > 1 else []
-        wrappers.append(f"sb3_dfp.MeasurementWrapper(measure=own_env:AcrobotMeasure, goal_space={GOAL_SPACE!r})")
+        wrappers.append(f"sb3_dfp.MeasurementWrapper(measure=sb3_dfp.envs.AcrobotMeasure, goal_space={GOAL_SPACE!r})")
         return model, budget // action_repeat, {"env": ENV_ID, "wrappers": wrappers}
     if setup == "dqn":
         entry = load_entry("dqn", ENV_ID, overrides)

@@ -47,6 +47,47 @@ CartPole-v1:
   exploration_fraction: 0.2
   exploration_final_eps: 0.05
 
+# The guide's worked example (docs/guide/own_env.md): measurements [tip height, energy, return], the
+# env's observation as the perception input, its scales and settings (chosen on seeds 0-2, confirmed at
+# 50k env steps on seeds 100-114, docs/reports/own_env_acrobot_action_repeat.md). Here at DQN's zoo
+# budget, the schedules at the example's env steps (exploration over 10k, the rate decayed at 25k), the
+# buffer every action, and the goal fixed at the guide's test goal "top" (energy and return) so that
+# the zoo's evaluations score the task (the example draws a goal per episode to test others too)
+Acrobot-v1:
+  n_timesteps: !!float 1e5
+  policy: 'MlpPolicy'
+  env_wrapper: sb3_dfp.envs.AcrobotMeasurements
+  measurement_scales: [1.0, 5.0, 50.0]
+  measurement_input_scales: [1.0, 10.0, 100.0]
+  learning_rate: !!float 2e-4
+  lr_decay_fraction: 0.25
+  batch_size: 128
+  buffer_size: 100000
+  train_freq: 4
+  gradient_steps: 2
+  learning_starts: 1000
+  exploration_fraction: 0.1
+  exploration_final_eps: 0.05
+  temporal_coefficients: 'uniform'
+  weight_averaging_tau: 0.001
+
+# A first entry (extra [box2d]), untuned: the cumulative reward is the one measurement (goal [1]); the
+# shaped reward moves within the horizon. Predicted in tens of reward points, read in hundreds; the
+# optimiser, buffer and exploration are the zoo's DQN entry's for this env
+LunarLander-v3:
+  n_timesteps: !!float 1e5
+  policy: 'MlpPolicy'
+  env_wrapper: sb3_dfp.MeasurementWrapper
+  measurement_scales: [10.0]
+  measurement_input_scales: [100.0]
+  learning_rate: !!float 6.3e-4
+  batch_size: 128
+  buffer_size: 50000
+  train_freq: 4
+  gradient_steps: 4
+  exploration_fraction: 0.12
+  exploration_final_eps: 0.1
+
 # The thesis' maps: measurements [green, blue] goals reached
 # As for the medium map: with the thesis' rate and coefficients 2 of 5 seeds settled on a 14-goal
 # path for good (docs/dfp.md)

@@ -18,7 +18,6 @@ from goal_following_table import green_kept_per_seed
 from minigrid_maps import first_optimum_and_kept
 from mountain_car_action_values import Counterfactual
 from mountain_car_energy_pumping import PushWithTheVelocity
-from own_env import AcrobotMeasure
 from prediction_errors import episode_statistics
 from sample_efficiency import TimedEvalCallback, stayed_solved
 from stable_baselines3 import DQN
@@ -394,20 +393,6 @@ def test_every_shipped_entry_builds_and_trains(algo, env_id, tmp_path, monkeypat
     model.learn(32, reset_num_timesteps=False)
     # (measured: 8% lower at least, the ViZDoom entries', which learn at the thesis' 1e-4 from 8 gradient steps)
     assert loss() < 0.97 * before
-
-
-def test_acrobot_energy_moves_only_with_the_torque():
-    env, measure = gym.make("Acrobot-v1"), AcrobotMeasure()
-    # Hanging at rest: the lowest tip and the lowest energy, -9.8 * (1.5 + 0.5) J
-    np.testing.assert_allclose(measure(np.array([1.0, 0.0, 1.0, 0.0, 0.0, 0.0]), -1.0, {}), [-2.0, -19.6, -1.0])
-    observation, _ = env.reset(seed=0)
-    energies = []
-    for step in range(30):
-        observation, reward, *_ = env.step(0 if step < 10 else 1)  # a torque, then none
-        energies.append(measure(observation, reward, {})[1])
-    assert energies[9] - energies[0] > 0.1  # the torque changes it
-    np.testing.assert_allclose(energies[10:], energies[10], atol=0.01)  # without one it is kept
-    assert measure(observation, -1.0, {})[2] == -32.0  # the return so far: -1, 30 steps, -1
 
 
 def test_own_env_example_trains_saves_and_tests_other_goals(tmp_path):

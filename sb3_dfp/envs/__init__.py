@@ -6,6 +6,7 @@ from gymnasium import spaces
 
 from sb3_dfp.common.contract import MEASUREMENTS_KEY
 from sb3_dfp.common.wrappers import MeasurementWrapper
+from sb3_dfp.envs.acrobot import AcrobotMeasure, AcrobotMeasurements
 from sb3_dfp.envs.mountain_car import MountainCarEnergyMeasurements, MountainCarMeasure, MountainCarMeasurements
 
 # String entry points: minigrid is only imported when a map is made. (The module's name avoids
@@ -33,13 +34,17 @@ def _mountain_car(env: gym.Env) -> gym.Env:
 
 
 # Envs with their own measurements (as the shipped entries make them); any other env uses its cumulative reward
-MEASUREMENT_WRAPPERS: dict[str, Callable[[gym.Env], gym.Env]] = {"MountainCar-v0": _mountain_car}
+MEASUREMENT_WRAPPERS: dict[str, Callable[[gym.Env], gym.Env]] = {
+    "MountainCar-v0": _mountain_car,
+    "Acrobot-v1": AcrobotMeasurements,
+}
 
 
 def make_dfp_env(env_id: str, **kwargs: Any) -> gym.Env:
     """
     The env with its DFP measurements: as the shipped hyperparameter entry makes it (MountainCar-v0:
-    an action every 4 env steps, the energy measurements), the cumulative reward for another env, or
+    an action every 4 env steps, the energy measurements; Acrobot-v1: height, energy and return),
+    the cumulative reward for another env, or
     the env as it is when it already speaks DFP (``MiniGridDFP-*``, ``VizdoomDFP-*``).
 
     :param env_id: gymnasium env id
@@ -51,4 +56,11 @@ def make_dfp_env(env_id: str, **kwargs: Any) -> gym.Env:
     return MEASUREMENT_WRAPPERS.get(env_id, MeasurementWrapper)(env)
 
 
-__all__ = ["MountainCarEnergyMeasurements", "MountainCarMeasure", "MountainCarMeasurements", "make_dfp_env"]
+__all__ = [
+    "AcrobotMeasure",
+    "AcrobotMeasurements",
+    "MountainCarEnergyMeasurements",
+    "MountainCarMeasure",
+    "MountainCarMeasurements",
+    "make_dfp_env",
+]

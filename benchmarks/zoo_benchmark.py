@@ -1,0 +1,364 @@
+"""
+The benchmark of ``docs/benchmark.md``: DFP, EnsembleDFP, DQN and QR-DQN on the standard discrete
+envs, each trained through the RL Zoo (its ``ExperimentManager``, as ``python -m rl_zoo3.train``
+does) from its shipped entry (ours for DFP and EnsembleDFP, the zoo's for DQN and QR-DQN), at its
+own budget and, where DFP's is smaller, at DFP's; on fresh seeds (no entry was chosen on them).
+
+Every run's final model is evaluated the same way: greedy, ``FINAL_EPISODES`` episodes, episode i
+from ``reset(seed=EVALUATION_SEED + i)`` whatever the algorithm, the env's own return (its Monitor,
+under any wrapper). During the training, ``CURVE_POINTS`` greedy evaluations of ``CURVE_EPISODES``
+episodes (SB3's ``EvalCallback``) give the learning curve and the first time at the threshold, in
+env steps and in training seconds (the evaluations' own time excluded).
+
+``train`` runs what the folder does not hold yet (one JSON file per run, with its manifest, beside
+the zoo's log folder); ``table`` writes the page and the learning curves from the files:
+
+    python benchmarks/zoo_benchmark.py train --env Acrobot-v1 --algo dfp dqn
+    python benchmarks/zoo_benchmark.py table
+"""
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from benchmark_utils import REPOSITORY, load_entry, manifest, monitored_env_steps, resolved_hyperparameters
+from rl_zoo3.exp_manager import ExperimentManager
+from sample_efficiency import TimedEvalCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.utils import set_random_seed
+
+from sb3_dfp.zoo import register
+
+RUNS = REPOSITORY / "docs" / "results" / "benchmark"
+PAGE = REPOSITORY / "docs" / "benchmark.md"
+PICTURES = REPOSITORY / "docs" / "images"
+SEEDS = (200, 201, 202, 203, 204)  # fresh: no entry, ours or the zoo's, was chosen on them
+EVALUATION_SEED = 10_000
+FINAL_EPISODES = 50
+CURVE_POINTS = 20
+CURVE_EPISODES = 10
+# The algorithms of each env, in the table's order; each baseline also runs at DFP's budget where that is smaller
+ENVS = {
+    "CartPole-v1": ("dfp", "dqn", "qrdqn"),
+    "Acrobot-v1": ("dfp", "dqn", "qrdqn"),
+    "MountainCar-v0": ("dfp", "ensemble_dfp", "dqn", "qrdqn"),
+    "LunarLander-v3": ("dfp", "dqn", "qrdqn"),
+}
+BASELINES = ("dqn", "qrdqn")
+NAMES = {"dfp": "DFP", "ensemble_dfp": "EnsembleDFP", "dqn": "DQN", "qrdqn": "QR-DQN"}
+
+
+def action_repeat(entry: dict[str, Any]) -> int:
+    """Env steps per model timestep: the ``RepeatAction`` among the entry's ``env_wrapper`` (1 without one)."""
+    wrappers = entry.get("env_wrapper") or []
+    for wrapper in wrappers if isinstance(wrappers, list) else [wrappers]:
+        if isinstance(wrapper, dict) and "gymnasium.wrappers.RepeatAction" in wrapper:
+            return int(wrapper["gymnasium.wrappers.RepeatAction"]["num_repeats"])
+    return 1
+
+
+def own_budget(algo: str, env_id: str) -> int:
+    """The entry's budget in env steps (its ``n_timesteps`` times its action repeat)."""
+    entry = load_entry(algo, env_id)
+    return int(entry["n_timesteps"]) * action_repeat(entry)
+
+
+def planned_runs(env_ids: list[str], algos: list[str], seeds: list[int]) -> list[tuple[str, str, int, int]]:
+    """(env, algo, budget in env steps, seed) of every run of the benchmark among ``env_ids`` and ``algos``."""
+    runs = []
+    for env_id in env_ids:
+        dfp_budget = own_budget("dfp", env_id)
+        for algo in ENVS[env_id]:
+            if algo not in algos:
+                continue
+            budgets = [own_budget(algo, env_id)]
+            if algo in BASELINES and dfp_budget < budgets[0]:
+                budgets.append(dfp_budget)
+            runs += [(env_id, algo, budget, seed) for budget in budgets for seed in seeds]
+    return runs
+
+
+def run_path(folder: Path, env_id: str, algo: str, budget: int, seed: int) -> Path:
+    """Where a run's log folder (the zoo's) and its result file (``result.json``) go."""
+    return folder / env_id / f"{algo}_{budget}" / f"seed_{seed}"
+
+
+def final_evaluation(model: Any, env: Any, episodes: int) -> dict[str, Any]:
+    """The final policy's greedy episodes, episode i from ``reset(seed=EVALUATION_SEED + i)``: returns and env steps."""
+    returns, lengths = [], []
+    for episode in range(episodes):
+        env.seed(EVALUATION_SEED + episode)
+        episode_returns, episode_lengths = evaluate_policy(model, env, 1, deterministic=True, return_episode_rewards=True)
+        returns += episode_returns
+        lengths += episode_lengths
+    return {
+        "episodes": episodes,
+        "mean": round(float(np.mean(returns)), 2),
+        "sd": round(float(np.std(returns, ddof=1)), 2),
+        "returns": [round(float(value), 2) for value in returns],
+        "lengths": [int(value) for value in lengths],
+    }
+
+
+def train(env_id: str, algo: str, budget: int, seed: int, folder: Path, max_timesteps: int | None) -> dict[str, Any]:
+    """One run through the zoo's ExperimentManager, its curve, its final evaluation; the result file written."""
+    register()
+    set_random_seed(seed)
+    th.set_num_threads(1)
+    entry = load_entry(algo, env_id)
+    timesteps = budget // action_repeat(entry)
+    if max_timesteps is not None:  # a smoke test's run
+        timesteps = min(timesteps, max_timesteps)
+    path = run_path(folder, env_id, algo, budget, seed)
+    arguments = dict(algo=algo, env=env_id, seed=seed, n_timesteps=timesteps, num_threads=1, log_folder=str(path))
+    manager = ExperimentManager(
+        argparse.Namespace(**arguments), algo, env_id, str(path), n_timesteps=timesteps, eval_freq=-1, seed=seed, verbose=0
+    )
+    manager.log_interval = -1
+    model, saved_hyperparams = manager.setup_experiment()
+    evaluation = TimedEvalCallback(
+        manager.create_envs(1, eval_env=True),
+        n_eval_episodes=CURVE_EPISODES,
+        eval_freq=max(1, timesteps // CURVE_POINTS),
+        log_path=manager.save_path,
+        verbose=0,
+    )
+    manager.callbacks.append(evaluation)
+    start = time.perf_counter()
+    manager.learn(model)
+    wall_clock = time.perf_counter() - start
+    manager.save_trained_model(model)
+    env_steps = monitored_env_steps(model.get_env())
+    test_env = manager.create_envs(1, eval_env=True, no_log=True)
+    final = final_evaluation(model, test_env, FINAL_EPISODES)
+    curves = np.load(Path(manager.save_path) / "evaluations.npz")
+    result = {
+        "env": env_id,
+        "algo": algo,
+        "budget": budget,
+        "seed": seed,
+        "role": "fresh",
+        "env_steps": env_steps,
+        "model_timesteps": int(model.num_timesteps),
+        "training_seconds": round(evaluation.training_seconds[-1] if evaluation.training_seconds else wall_clock, 3),
+        "wall_clock_seconds": round(wall_clock, 3),
+        "final": final,
+        "curve": {
+            "episodes": CURVE_EPISODES,
+            "env_steps": evaluation.env_steps,
+            "training_seconds": [round(value, 3) for value in evaluation.training_seconds],
+            "means": [round(float(value), 2) for value in curves["results"].mean(axis=1)],
+        },
+        "manifest": manifest(
+            [seed],
+            resolved_hyperparameters(model),
+            env=env_id,
+            zoo_entry=saved_hyperparams,
+            budget_env_steps=budget,
+            model_timesteps=timesteps,
+            evaluation=f"final policy, greedy, {FINAL_EPISODES} episodes from reset(seed={EVALUATION_SEED} + i)",
+        ),
+    }
+    (path / "result.json").write_text(json.dumps(result) + "\n")
+    return result
+
+
+def read_runs(folder: Path) -> list[dict[str, Any]]:
+    """Every run's result, in the order of the benchmark's envs and algorithms, then budget (largest first) and seed."""
+    runs = [json.loads(path.read_text()) for path in folder.glob("*/*/seed_*/result.json")]
+    order = {(env_id, algo): index for index, (env_id, algo) in enumerate((e, a) for e in ENVS for a in ENVS[e])}
+    return sorted(runs, key=lambda run: (order.get((run["env"], run["algo"]), len(order)), -run["budget"], run["seed"]))
+
+
+def threshold(env_id: str) -> float:
+    """The env's own "solved" return (gymnasium's ``reward_threshold``)."""
+    return float(gym.spec(env_id).reward_threshold)
+
+
+def first_at_threshold(run: dict[str, Any]) -> tuple[float, float]:
+    """Env steps and training seconds at the first curve evaluation at the threshold (inf, inf: never)."""
+    reached = [index for index, mean in enumerate(run["curve"]["means"]) if mean >= threshold(run["env"])]
+    if not reached:
+        return math.inf, math.inf
+    return run["curve"]["env_steps"][reached[0]], run["curve"]["training_seconds"][reached[0]]
+
+
+def steps(value: float) -> str:
+    """Env steps as the table shows them: 12.5k, or "never" (inf)."""
+    return "never" if math.isinf(value) else f"{value / 1000:.1f}k"
+
+
+def seconds(value: float) -> str:
+    return "never" if math.isinf(value) else f"{value:.0f}"
+
+
+def groups(runs: list[dict[str, Any]]) -> dict[tuple[str, str, int], list[dict[str, Any]]]:
+    """The runs by (env, algo, budget), in the order read."""
+    grouped: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
+    for run in runs:
+        grouped.setdefault((run["env"], run["algo"], run["budget"]), []).append(run)
+    return grouped
+
+
+def summary_row(env_id: str, algo: str, budget: int, runs: list[dict[str, Any]]) -> str:
+    """One line of the results table."""
+    returns = np.concatenate([run["final"]["returns"] for run in runs])
+    seed_means = [run["final"]["mean"] for run in runs]
+    solved = sum(mean >= threshold(env_id) for mean in seed_means)
+    firsts = [first_at_threshold(run) for run in runs]
+    own = "own" if budget == own_budget(algo, env_id) else "DFP's"
+    rate = np.median([run["env_steps"] / run["training_seconds"] for run in runs])
+    roles = "+".join(sorted({run["role"] for run in runs}))
+    return (
+        f"| {NAMES[algo]} | {env_id} | {budget / 1000:g}k ({own}) | {np.mean(returns):.1f} | {np.std(returns, ddof=1):.1f} "
+        f"| {np.std(seed_means, ddof=1) if len(runs) > 1 else math.nan:.1f} | {len(returns)} | {solved} of {len(runs)} "
+        f"| {steps(float(np.median([first[0] for first in firsts])))} "
+        f"| {seconds(float(np.median([first[1] for first in firsts])))} | {rate:.0f} | {len(runs)} {roles} |"
+    )
+
+
+SUMMARY_HEADER = (
+    "| algo | env | budget (env steps) | mean return | sd (episodes) | sd (seed means) | episodes | seeds solved "
+    "| median env steps to threshold | median training s to threshold | env steps / s | seeds |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+RUN_HEADER = (
+    "| algo | env | budget | seed | role | final mean | sd (episodes) | env steps to threshold "
+    "| training s to threshold | training s | commit |\n|---|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+def run_rows(runs: list[dict[str, Any]]) -> list[str]:
+    """One line per run: its seed, role, final return, first time at the threshold, wall-clock."""
+    rows = []
+    for run in runs:
+        first_steps, first_seconds = first_at_threshold(run)
+        rows.append(
+            f"| {NAMES[run['algo']]} | {run['env']} | {run['budget'] / 1000:g}k | {run['seed']} | {run['role']} "
+            f"| {run['final']['mean']:.1f} | {run['final']['sd']:.1f} | {steps(first_steps)} | {seconds(first_seconds)} "
+            f"| {run['training_seconds']:.0f} | {run['manifest']['commit'][:7]} |"
+        )
+    return rows
+
+
+def plot_curves(env_id: str, grouped: dict[tuple[str, str, int], list[dict[str, Any]]], picture: Path) -> None:
+    """The greedy evaluations along the training, every seed thin, the median over seeds bold, one colour per row."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(7, 4))
+    rows = [(algo, budget, runs) for (group_env, algo, budget), runs in grouped.items() if group_env == env_id]
+    for index, (algo, budget, runs) in enumerate(rows):
+        color = f"C{index}"
+        grid = np.linspace(0, budget, CURVE_POINTS + 1)[1:]
+        for run in runs:
+            axis.plot(run["curve"]["env_steps"], run["curve"]["means"], color=color, alpha=0.25, linewidth=1)
+        median = np.median([np.interp(grid, run["curve"]["env_steps"], run["curve"]["means"]) for run in runs], axis=0)
+        label = f"{NAMES[algo]}, {budget / 1000:g}k ({len(runs)} seeds, median)"
+        axis.plot(grid, median, color=color, linewidth=2.5, label=label)
+    axis.axhline(threshold(env_id), color="grey", linestyle="--", linewidth=1)
+    axis.set_xlabel("env steps")
+    axis.set_ylabel(f"mean return ({CURVE_EPISODES} greedy episodes)")
+    axis.set_title(env_id)
+    axis.legend(loc="lower right", fontsize=8)
+    figure.tight_layout()
+    picture.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(picture, dpi=100)
+    plt.close(figure)
+
+
+def picture_name(env_id: str) -> str:
+    return f"benchmark_{env_id.split('-')[0].lower()}.png"
+
+
+def write_page(folder: Path, page: Path, pictures: Path) -> str:
+    """``docs/benchmark.md`` from the runs' files, and one learning-curve picture per env."""
+    runs = read_runs(folder)
+    grouped = groups(runs)
+    summary = [summary_row(env_id, algo, budget, group) for (env_id, algo, budget), group in grouped.items()]
+    env_ids = [env_id for env_id in ENVS if any(run["env"] == env_id for run in runs)]
+    curves = []
+    for env_id in env_ids:
+        plot_curves(env_id, grouped, pictures / picture_name(env_id))
+        relative = Path("images") / picture_name(env_id) if pictures.parent == page.parent else pictures / picture_name(env_id)
+        curves.append(f"![{env_id}]({relative.as_posix()})")
+    thresholds = ", ".join(f"{env_id} {threshold(env_id):g}" for env_id in env_ids)
+    text = "\n".join(
+        [
+            "---",
+            "orphan: true",
+            "---",
+            "",
+            "# Benchmark",
+            "",
+            "Generated by `make benchmark` (`benchmarks/zoo_benchmark.py`) from the runs in",
+            "`docs/results/benchmark/` (each run's `result.json` holds its manifest); do not edit by hand.",
+            "",
+            "Each algorithm trains through the RL Zoo from its shipped entry (DFP and EnsembleDFP:",
+            "`hyperparams/`; DQN and QR-DQN: the zoo's own), at its own budget and, where DFP's is smaller,",
+            f"at DFP's; on seeds {', '.join(map(str, sorted({run['seed'] for run in runs})))}, fresh for every entry "
+            "(none was chosen on them).",
+            f"Every final model: greedy, {FINAL_EPISODES} episodes a seed, episode i from `reset(seed={EVALUATION_SEED} + i)`",
+            "for every algorithm, the env's own return. Mean return: over all episodes of all seeds. sd: sample",
+            "sd (n - 1), over the episodes (the zoo's column) and over the seeds' means. A seed is solved when its",
+            f"final mean reaches the env's threshold ({thresholds}). The time to the threshold is the first",
+            f"of {CURVE_POINTS} evaluations along the training ({CURVE_EPISODES} greedy episodes each) at the threshold;",
+            "its median counts a seed that never got there as never (so a median of never: half the seeds or",
+            "more never did). Training seconds exclude the evaluations; runs went two at a time on a",
+            "2-core machine, one torch thread each, so the seconds share one machine state.",
+            "",
+            SUMMARY_HEADER,
+            *summary,
+            "",
+            "## Learning curves",
+            "",
+            *curves,
+            "",
+            "## Every run",
+            "",
+            RUN_HEADER,
+            *run_rows(runs),
+            "",
+        ]
+    )
+    page.write_text(text)
+    return text
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("command", choices=("train", "table"))
+    parser.add_argument("--env", nargs="+", default=list(ENVS), choices=list(ENVS))
+    parser.add_argument("--algo", nargs="+", default=list(NAMES), choices=list(NAMES))
+    parser.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
+    parser.add_argument("--folder", type=Path, default=RUNS, help="the runs' folder")
+    parser.add_argument("--page", type=Path, default=PAGE)
+    parser.add_argument("--pictures", type=Path, default=PICTURES)
+    parser.add_argument("--max-timesteps", type=int, default=None, help="cap every run (a smoke test of the script)")
+    args = parser.parse_args()
+    if args.command == "table":
+        write_page(args.folder, args.page, args.pictures)
+        print(f"wrote {args.page}")
+        return
+    for env_id, algo, budget, seed in planned_runs(args.env, args.algo, args.seeds):
+        if (run_path(args.folder, env_id, algo, budget, seed) / "result.json").exists():
+            continue
+        result = train(env_id, algo, budget, seed, args.folder, args.max_timesteps)
+        print(
+            json.dumps({key: result[key] for key in ("env", "algo", "budget", "seed", "training_seconds")}),
+            result["final"]["mean"],
+        )
+
+
+if __name__ == "__main__":
+    main()
