@@ -15,6 +15,12 @@ pytest-unit:
 call-sequences:
 	CALL_SEQUENCES_EXAMPLES=300 CALL_SEQUENCES_STEPS=25 python -m pytest tests/test_call_sequences.py -n 0 --hypothesis-show-statistics
 
+# docs/benchmark.md and the tables of the README and the algorithm pages: the runs docs/results/benchmark/
+# does not hold yet are trained first (all of them: hours on 2 cores)
+benchmark:
+	python benchmarks/zoo_benchmark.py train
+	python benchmarks/zoo_benchmark.py table
+
 type:
 	mypy sb3_dfp sb3_dfp_zoo_hook.py
 
@@ -40,4 +46,4 @@ docs:
 
 commit-checks: format type lint pytest
 
-.PHONY: pytest pytest-fast pytest-unit call-sequences type lint format check-codestyle docs commit-checks
+.PHONY: pytest pytest-fast pytest-unit call-sequences benchmark type lint format check-codestyle docs commit-checks

@@ -20,6 +20,7 @@ the zoo's log folder); ``table`` writes the page and the learning curves from th
 import argparse
 import json
 import math
+import re
 import time
 from pathlib import Path
 from typing import Any
@@ -47,7 +48,7 @@ CURVE_EPISODES = 10
 ENVS = {
     "CartPole-v1": ("dfp", "dqn", "qrdqn"),
     "Acrobot-v1": ("dfp", "dqn", "qrdqn"),
-    "MountainCar-v0": ("dfp", "ensemble_dfp", "dqn", "qrdqn"),
+    "MountainCar-v0": ("dfp", "dqn", "qrdqn"),
     "LunarLander-v3": ("dfp", "dqn", "qrdqn"),
 }
 BASELINES = ("dqn", "qrdqn")
@@ -87,6 +88,12 @@ def planned_runs(env_ids: list[str], algos: list[str], seeds: list[int]) -> list
 def run_path(folder: Path, env_id: str, algo: str, budget: int, seed: int) -> Path:
     """Where a run's log folder (the zoo's) and its result file (``result.json``) go."""
     return folder / env_id / f"{algo}_{budget}" / f"seed_{seed}"
+
+
+def missing_runs(folder: Path, env_ids: list[str], algos: list[str], seeds: list[int]) -> list[tuple[str, str, int, int]]:
+    """The planned runs whose result the folder does not hold yet."""
+    planned = planned_runs(env_ids, algos, seeds)
+    return [run for run in planned if not (run_path(folder, *run) / "result.json").exists()]
 
 
 def final_evaluation(model: Any, env: Any, episodes: int) -> dict[str, Any]:
@@ -213,19 +220,20 @@ def summary_row(env_id: str, algo: str, budget: int, runs: list[dict[str, Any]])
     solved = sum(mean >= threshold(env_id) for mean in seed_means)
     firsts = [first_at_threshold(run) for run in runs]
     own = "own" if budget == own_budget(algo, env_id) else "DFP's"
-    rate = np.median([run["env_steps"] / run["training_seconds"] for run in runs])
+    rates = [run["env_steps"] / run["training_seconds"] for run in runs]
     roles = "+".join(sorted({run["role"] for run in runs}))
     return (
         f"| {NAMES[algo]} | {env_id} | {budget / 1000:g}k ({own}) | {np.mean(returns):.1f} | {np.std(returns, ddof=1):.1f} "
         f"| {np.std(seed_means, ddof=1) if len(runs) > 1 else math.nan:.1f} | {len(returns)} | {solved} of {len(runs)} "
         f"| {steps(float(np.median([first[0] for first in firsts])))} "
-        f"| {seconds(float(np.median([first[1] for first in firsts])))} | {rate:.0f} | {len(runs)} {roles} |"
+        f"| {seconds(float(np.median([first[1] for first in firsts])))} "
+        f"| {np.median(rates):.0f} ({min(rates):.0f}-{max(rates):.0f}) | {len(runs)} {roles} |"
     )
 
 
 SUMMARY_HEADER = (
     "| algo | env | budget (env steps) | mean return | sd (episodes) | sd (seed means) | episodes | seeds solved "
-    "| median env steps to threshold | median training s to threshold | env steps / s | seeds |\n"
+    "| median env steps to threshold | median training s to threshold | env steps / s, median (range) | seeds |\n"
     "|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
@@ -247,6 +255,69 @@ def run_rows(runs: list[dict[str, Any]]) -> list[str]:
             f"| {run['training_seconds']:.0f} | {run['manifest']['commit'][:7]} |"
         )
     return rows
+
+
+# The MountainCar entries' earlier runs through the README's main job (zoo evaluations of 100 greedy
+# episodes every 1,250 actions): their folders, and the seeds that chose the entry (the rest are fresh)
+RESULTS = REPOSITORY / "docs" / "results"
+EARLIER_MOUNTAIN_CAR = {
+    # docs/reports/mountain_car_entry.md: 62-64 and 67 (the failures) and 69-73 chose the goal
+    "dfp": (["mountain_car_zoo/return_goal_4"], (62, 63, 64, 67, 69, 70, 71, 72, 73)),
+    # docs/reports/ensemble_mountain_car.md: 69-72 chose goal_directed_probability
+    "ensemble_dfp": (["mountain_car_ensemble_zoo/goal_directed", "mountain_car_ensemble_zoo/entry"], (69, 70, 71, 72)),
+}
+
+
+def earlier_mountain_car_rows(results: Path = RESULTS) -> list[str]:
+    """The earlier runs by algorithm and role: seeds solved at the end, final means over seeds (their last evaluation)."""
+    rows = []
+    for algo, (folders, tuning_seeds) in EARLIER_MOUNTAIN_CAR.items():
+        finals: dict[str, dict[int, float]] = {"tuning": {}, "fresh": {}}
+        for folder in folders:
+            for path in (results / folder).glob(f"seed_*/{algo}/MountainCar-v0_1/evaluations.npz"):
+                seed = int(path.parts[-4].removeprefix("seed_"))
+                finals["tuning" if seed in tuning_seeds else "fresh"][seed] = float(np.load(path)["results"][-1].mean())
+        for role, by_seed in finals.items():
+            means = [by_seed[seed] for seed in sorted(by_seed)]
+            solved = sum(mean >= threshold("MountainCar-v0") for mean in means)
+            unsolved = [
+                f"{seed} ({by_seed[seed]:.1f})" for seed in sorted(by_seed) if by_seed[seed] < threshold("MountainCar-v0")
+            ]
+            rows.append(
+                f"| {NAMES[algo]} | {role} | {len(means)} ({', '.join(map(str, sorted(by_seed)))}) | {solved} of {len(means)} "
+                f"| {np.mean(means):.1f} | {np.std(means, ddof=1):.1f} | {', '.join(unsolved) or '-'} |"
+            )
+    return rows
+
+
+EARLIER_HEADER = (
+    "| algo | seeds' role | runs (seeds) | seeds solved at the end | final mean return | sd (seed means) "
+    "| unsolved (final) |\n"
+    "|---|---|---|---|---|---|---|"
+)
+# The pages that quote the tables: a block opened by "<!-- benchmark: ENV ... -->" (the results table's rows
+# of those envs) or "<!-- benchmark-earlier: ALGO ... -->" (the earlier runs' rows of those algorithms,
+# by their names) and closed by "<!-- /benchmark -->"
+QUOTING_PAGES = (REPOSITORY / "README.md", REPOSITORY / "docs" / "dfp.md", REPOSITORY / "docs" / "ensemble_dfp.md")
+BLOCK = re.compile(r"(<!-- (benchmark|benchmark-earlier): ([^>]*?) -->\n)(.*?)(<!-- /benchmark -->)", re.S)
+
+
+def cells(row: str) -> list[str]:
+    """A markdown table row's cells."""
+    return [cell.strip() for cell in row.strip().strip("|").split("|")]
+
+
+def quote_in_pages(summary: list[str], earlier: list[str], pages: tuple[Path, ...] = QUOTING_PAGES) -> None:
+    """Fill every page's blocks with a table's header and its rows of the block's envs (or algorithms)."""
+    tables = {"benchmark": (SUMMARY_HEADER, summary, 1), "benchmark-earlier": (EARLIER_HEADER, earlier, 0)}
+    for page in pages:
+
+        def block(match: re.Match[str]) -> str:
+            header, rows, column = tables[match.group(2)]
+            chosen = [row for row in rows if cells(row)[column] in match.group(3).split()]
+            return match.group(1) + "\n".join([header, *chosen]) + "\n" + match.group(5)
+
+        page.write_text(BLOCK.sub(block, page.read_text()))
 
 
 def plot_curves(env_id: str, grouped: dict[tuple[str, str, int], list[dict[str, Any]]], picture: Path) -> None:
@@ -281,11 +352,12 @@ def picture_name(env_id: str) -> str:
     return f"benchmark_{env_id.split('-')[0].lower()}.png"
 
 
-def write_page(folder: Path, page: Path, pictures: Path) -> str:
+def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], list[str]]:
     """``docs/benchmark.md`` from the runs' files, and one learning-curve picture per env."""
     runs = read_runs(folder)
     grouped = groups(runs)
     summary = [summary_row(env_id, algo, budget, group) for (env_id, algo, budget), group in grouped.items()]
+    earlier = earlier_mountain_car_rows()
     env_ids = [env_id for env_id in ENVS if any(run["env"] == env_id for run in runs)]
     curves = []
     for env_id in env_ids:
@@ -295,10 +367,6 @@ def write_page(folder: Path, page: Path, pictures: Path) -> str:
     thresholds = ", ".join(f"{env_id} {threshold(env_id):g}" for env_id in env_ids)
     text = "\n".join(
         [
-            "---",
-            "orphan: true",
-            "---",
-            "",
             "# Benchmark",
             "",
             "Generated by `make benchmark` (`benchmarks/zoo_benchmark.py`) from the runs in",
@@ -320,6 +388,16 @@ def write_page(folder: Path, page: Path, pictures: Path) -> str:
             SUMMARY_HEADER,
             *summary,
             "",
+            "## MountainCar-v0: the entry's earlier runs",
+            "",
+            "The MountainCar entries through the README's main job on earlier seeds (read from their zoo log",
+            "folders under `docs/results/`, not rerun): the final policy's last zoo evaluation, 100 greedy",
+            "episodes (the zoo's evaluation env, not the starts above). Tuning: the seeds that chose the",
+            "entry (`docs/reports/mountain_car_entry.md`, `docs/reports/ensemble_mountain_car.md`).",
+            "",
+            EARLIER_HEADER,
+            *earlier,
+            "",
             "## Learning curves",
             "",
             *curves,
@@ -332,7 +410,7 @@ def write_page(folder: Path, page: Path, pictures: Path) -> str:
         ]
     )
     page.write_text(text)
-    return text
+    return summary, earlier
 
 
 def main() -> None:
@@ -347,12 +425,12 @@ def main() -> None:
     parser.add_argument("--max-timesteps", type=int, default=None, help="cap every run (a smoke test of the script)")
     args = parser.parse_args()
     if args.command == "table":
-        write_page(args.folder, args.page, args.pictures)
+        summary, earlier = write_page(args.folder, args.page, args.pictures)
+        if args.folder == RUNS:  # the shipped runs: the pages quote them
+            quote_in_pages(summary, earlier)
         print(f"wrote {args.page}")
         return
-    for env_id, algo, budget, seed in planned_runs(args.env, args.algo, args.seeds):
-        if (run_path(args.folder, env_id, algo, budget, seed) / "result.json").exists():
-            continue
+    for env_id, algo, budget, seed in missing_runs(args.folder, args.env, args.algo, args.seeds):
         result = train(env_id, algo, budget, seed, args.folder, args.max_timesteps)
         print(
             json.dumps({key: result[key] for key in ("env", "algo", "budget", "seed", "training_seconds")}),

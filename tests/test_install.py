@@ -97,6 +97,15 @@ def test_the_vizdoom_extra_plays(tmp_path, wheel):
     assert run([python, "-c", code], tmp_path).startswith("(84, 84, 1)")
 
 
+def test_the_box2d_extra_trains_lunar_lander_through_the_zoo(tmp_path, wheel):
+    python = fresh_venv(tmp_path, wheel, "zoo,box2d")
+    output = run([python, "-m", "rl_zoo3.train", "--algo", "dfp", "--env", "LunarLander-v3", "-n", "300", *FAST_ZOO], tmp_path)
+    assert (
+        "sb3_dfp/hyperparams/dfp.yml" in output
+        and (tmp_path / "logs" / "dfp" / "LunarLander-v3_1" / "LunarLander-v3.zip").exists()
+    )
+
+
 def test_the_tests_extra_runs_tests(tmp_path, wheel):
     python = fresh_venv(tmp_path, wheel, "tests")
     output = run(

@@ -4,7 +4,6 @@ where a test watches what the model is given).
 """
 
 import json
-import os
 import re
 import sys
 from pathlib import Path
@@ -45,6 +44,14 @@ def test_train_then_enjoy_with_the_default_hyperparameters(tmp_path):
     assert "Mean reward" in output
     zoo("record_video", "--algo", "dfp", "--env", "MountainCar-v0", "-f", "logs", "-n", "100", "-o", "videos", folder=tmp_path)
     assert list((tmp_path / "videos").glob("*.mp4"))
+
+
+@pytest.mark.parametrize(("env_id", "n_measurements"), [("Acrobot-v1", 3), ("LunarLander-v3", 1)])
+def test_the_standard_envs_entries_train_through_the_zoo(tmp_path, env_id, n_measurements):
+    output = zoo("train", "--algo", "dfp", "--env", env_id, "-n", "1100", *FAST_ZOO, folder=tmp_path)
+    assert f"Loading hyperparameters from: {hyperparams_path('dfp')}" in output
+    model = DFP.load(tmp_path / "logs" / "dfp" / f"{env_id}_1" / f"{env_id}.zip")
+    assert model.observation_space["measurements"].shape == (n_measurements,) and model.num_timesteps == 1100
 
 
 def test_a_goal_chosen_at_test_time_through_the_zoo(tmp_path, monkeypatch):
@@ -97,10 +104,9 @@ def test_the_own_env_guides_acrobot_file_trains_with_the_measure_by_import_path(
     root = Path(__file__).parent.parent
     guide = (root / "docs" / "guide" / "own_env.md").read_text()
     (tmp_path / "acrobot_dfp.yml").write_text(re.search(r"```yaml\n(Acrobot-v1:.*?)```", guide, re.S).group(1))
-    command = re.search(r"PYTHONPATH=benchmarks python -m rl_zoo3\.train (.*)\n", guide).group(1).split()
-    environment = {**os.environ, "PYTHONPATH": str(root / "benchmarks")}
+    command = re.search(r"\npython -m rl_zoo3\.train (.*--conf-file acrobot_dfp.yml.*)\n", guide).group(1).split()
     arguments = [sys.executable, "-m", "rl_zoo3.train", *command, "-n", "1200", "--eval-episodes", "1", "--eval-freq", "1200"]
-    run(arguments, tmp_path, environment=environment)
+    run(arguments, tmp_path)
     model = DFP.load(tmp_path / "logs" / "dfp" / "Acrobot-v1_1" / "Acrobot-v1.zip")
     # The guide's measure: [tip height, energy, return], with the guide's scales
     assert model.observation_space["measurements"].shape == (3,) and list(model.measurement_scales) == [1.0, 5.0, 50.0]
