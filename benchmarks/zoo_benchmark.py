@@ -213,8 +213,20 @@ def groups(runs: list[dict[str, Any]]) -> dict[tuple[str, str, int], list[dict[s
     return grouped
 
 
-def summary_row(env_id: str, algo: str, budget: int, runs: list[dict[str, Any]]) -> str:
-    """One line of the results table."""
+def against_dqn(algo: str, mean: float, dqn_mean: float | None) -> str:
+    """The mean return less DQN's at its own budget; for DFP, whether that meets the target (at least DQN's)."""
+    if dqn_mean is None:
+        return "-"
+    difference = f"{mean - dqn_mean:+.1f}"
+    return f"{'met' if mean >= dqn_mean else 'short'}, {difference}" if algo == "dfp" else difference
+
+
+def summary_row(env_id: str, algo: str, budget: int, runs: list[dict[str, Any]], dqn_mean: float | None = None) -> str:
+    """
+    One line of the results table.
+
+    :param dqn_mean: DQN's mean return at its own budget on the env (None: not run), the target's reference
+    """
     returns = np.concatenate([run["final"]["returns"] for run in runs])
     seed_means = [run["final"]["mean"] for run in runs]
     solved = sum(mean >= threshold(env_id) for mean in seed_means)
@@ -227,14 +239,15 @@ def summary_row(env_id: str, algo: str, budget: int, runs: list[dict[str, Any]])
         f"| {np.std(seed_means, ddof=1) if len(runs) > 1 else math.nan:.1f} | {len(returns)} | {solved} of {len(runs)} "
         f"| {steps(float(np.median([first[0] for first in firsts])))} "
         f"| {seconds(float(np.median([first[1] for first in firsts])))} "
-        f"| {np.median(rates):.0f} ({min(rates):.0f}-{max(rates):.0f}) | {len(runs)} {roles} |"
+        f"| {np.median(rates):.0f} ({min(rates):.0f}-{max(rates):.0f}) | {len(runs)} {roles} "
+        f"| {'-' if algo == 'dqn' and own == 'own' else against_dqn(algo, float(np.mean(returns)), dqn_mean)} |"
     )
 
 
 SUMMARY_HEADER = (
     "| algo | env | budget (env steps) | mean return | sd (episodes) | sd (seed means) | episodes | seeds solved "
-    "| median env steps to threshold | median training s to threshold | env steps / s, median (range) | seeds |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|---|"
+    "| median env steps to threshold | median training s to threshold | env steps / s, median (range) | seeds "
+    "| mean return - DQN's (own budget) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -356,7 +369,14 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
     """``docs/benchmark.md`` from the runs' files, and one learning-curve picture per env."""
     runs = read_runs(folder)
     grouped = groups(runs)
-    summary = [summary_row(env_id, algo, budget, group) for (env_id, algo, budget), group in grouped.items()]
+    dqn_means = {
+        env_id: float(np.mean(np.concatenate([run["final"]["returns"] for run in group])))
+        for (env_id, algo, budget), group in grouped.items()
+        if algo == "dqn" and budget == own_budget("dqn", env_id)
+    }
+    summary = [
+        summary_row(env_id, algo, budget, group, dqn_means.get(env_id)) for (env_id, algo, budget), group in grouped.items()
+    ]
     earlier = earlier_mountain_car_rows()
     env_ids = [env_id for env_id in ENVS if any(run["env"] == env_id for run in runs)]
     curves = []
@@ -383,7 +403,9 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
             f"of {CURVE_POINTS} evaluations along the training ({CURVE_EPISODES} greedy episodes each) at the threshold;",
             "its median counts a seed that never got there as never (so a median of never: half the seeds or",
             "more never did). Training seconds exclude the evaluations; runs went two at a time on a",
-            "2-core machine, one torch thread each, so the seconds share one machine state.",
+            "2-core machine, one torch thread each, so the seconds share one machine state. The last column",
+            "is the target: DFP's mean return at least DQN's at DQN's own budget, with DFP's budget no larger",
+            "(the other rows: their difference to it).",
             "",
             SUMMARY_HEADER,
             *summary,

@@ -97,6 +97,12 @@ def test_a_summary_row_counts_seeds_solved_uses_the_sample_sd_and_counts_never_i
     # Two of three never: the median is never
     runs[1]["curve"]["means"] = [100.0] * 3
     assert zoo_benchmark.cells(zoo_benchmark.summary_row("CartPole-v1", "dqn", 50_000, runs))[8] == "never"
+    # The target's column: DQN at its own budget is the reference; a DFP row says whether it meets it
+    assert cells[12] == "-"
+    for run in runs:
+        run["algo"] = "dfp"
+    assert zoo_benchmark.cells(zoo_benchmark.summary_row("CartPole-v1", "dfp", 50_000, runs, 380.0))[12] == "short, -13.3"
+    assert zoo_benchmark.cells(zoo_benchmark.summary_row("CartPole-v1", "dfp", 50_000, runs, 200.0))[12] == "met, +166.7"
 
 
 class ResetRecorder(gym.Wrapper):
