@@ -236,7 +236,7 @@ def summary_row(env_id: str, algo: str, budget: int, runs: list[dict[str, Any]],
     roles = "+".join(sorted({run["role"] for run in runs}))
     return (
         f"| {NAMES[algo]} | {env_id} | {budget / 1000:g}k ({own}) | {np.mean(returns):.1f} | {np.std(returns, ddof=1):.1f} "
-        f"| {np.std(seed_means, ddof=1) if len(runs) > 1 else math.nan:.1f} | {len(returns)} | {solved} of {len(runs)} "
+        f"| {f'{np.std(seed_means, ddof=1):.1f}' if len(runs) > 1 else '-'} | {len(returns)} | {solved} of {len(runs)} "
         f"| {steps(float(np.median([first[0] for first in firsts])))} "
         f"| {seconds(float(np.median([first[1] for first in firsts])))} "
         f"| {np.median(rates):.0f} ({min(rates):.0f}-{max(rates):.0f}) | {len(runs)} {roles} "
