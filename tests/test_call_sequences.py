@@ -329,7 +329,7 @@ def test_a_subprocess_vec_env_of_envs_with_their_own_measurements_counts_or_is_r
     # Its envs cannot be wrapped from the main process, and a counter above it misses a caller of the VecEnv itself
     make = dict(n_envs=2, vec_env_cls=SubprocVecEnv, vec_env_kwargs=dict(start_method="fork"))
     uncounted = make_vec_env(OwnMeasurements, **make)
-    with pytest.raises(ValueError, match=r"wrap each env with sb3_dfp.EnvCallCounter, e.g. make_vec_env"):
+    with pytest.raises(ValueError, match=r"wrap each env with\s+sb3_dfp.EnvCallCounter, e.g. make_vec_env"):
         DFP("MlpPolicy", uncounted)
     uncounted.close()
     env = make_vec_env(OwnMeasurements, wrapper_class=EnvCallCounter, **make)
@@ -370,3 +370,90 @@ def test_a_plain_vec_env_the_user_steps_between_learn_calls_joins_no_episodes():
         known = samples.target_mask[:, offset_index].bool().numpy()
         true_change = np.minimum(steps + offset, 10) - steps
         np.testing.assert_array_equal(samples.targets[known, offset_index, 0].numpy(), true_change[known])
+
+
+class OwnLedger(LedgerEnv):
+    """The ledger env giving its own measurements and goal (a Dict observation, without MeasurementWrapper)."""
+
+    observation_space = spaces.Dict(
+        {
+            "measurements": spaces.Box(-np.inf, np.inf, (2,), np.float64),
+            "goal": spaces.Box(-1.0, 1.0, (2,), np.float32),
+            "observation": LedgerEnv.observation_space,
+        }
+    )
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        observation = super()._observation()
+        return {"measurements": ledger_measurements(observation), "goal": np.ones(2, np.float32), "observation": observation}
+
+
+def test_a_single_env_the_user_steps_or_evaluates_between_learn_calls_joins_no_episodes():
+    # The env object given to DFP (not a VecEnv): DFP's counter sits above it, and the calls that reach the
+    # env past the counter are counted by the env itself
+    small_net = dict(measurement_arch=[8], goal_arch=[8], perception_arch=[8], stream_arch=[8])
+    env = OwnLedger()
+    model = DFP("MlpPolicy", env, learning_starts=10, batch_size=8, policy_kwargs=small_net, seed=0)
+    model.learn(60)
+    evaluate_policy(model, env, n_eval_episodes=1)
+    model.learn(60, reset_num_timesteps=False, callback=EvalCallback(env, eval_freq=7, n_eval_episodes=1, verbose=0))
+    check_every_stored_target(model)
+    # A plain env, measured by its return (reward 1 for action 1): every stored level is its own episode's
+    env = LedgerEnv()
+    with pytest.warns(UserWarning, match="cumulative reward"):
+        model = DFP("MlpPolicy", env, learning_starts=10, batch_size=8, policy_kwargs=small_net, seed=0)
+    model.learn(60)
+    env.reset()
+    env.step(0)
+    model.learn(60, reset_num_timesteps=False)
+    stored = slice(0, model.replay_buffer.pos)
+    returns = model.replay_buffer.observations["measurements"][stored, 0, 0]
+    steps = model.replay_buffer.observations["observation"][stored, 0, 2]
+    assert (returns <= steps).all()  # (no level carried over from another episode)
+
+
+class NoopStart(gym.Wrapper):
+    """A step after each reset (as a no-op start does): two calls of the env per reset."""
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict]:
+        self.env.reset(**kwargs)
+        return self.env.step(0)[0], {}
+
+
+@pytest.mark.parametrize("outer", ["repeat", "noop start"])
+def test_a_wrapper_above_the_measurement_wrapper_that_makes_several_calls_loses_no_transition(outer):
+    def make() -> gym.Env:
+        env = ledger_env()
+        return gym.wrappers.RepeatAction(env, num_repeats=2) if outer == "repeat" else NoopStart(env)
+
+    small_net = dict(measurement_arch=[8], goal_arch=[8], perception_arch=[8], stream_arch=[8])
+    model = DFP("MlpPolicy", make_vec_env(make, n_envs=2), learning_starts=10, policy_kwargs=small_net, seed=0)
+    model.learn(200)
+    # DFP put its counter outermost: every step stored, the stored episodes ended only by the envs
+    assert model.replay_buffer.size() * 2 == 200 and not model.replay_buffer.timeouts[: model.replay_buffer.pos].all()
+    if outer == "noop start":
+        check_every_stored_target(model)
+    # In subprocesses DFP cannot put it there: refused at the first step, with the fix
+    env = make_vec_env(make, n_envs=2, vec_env_cls=SubprocVecEnv, vec_env_kwargs=dict(start_method="fork"))
+    model = DFP("MlpPolicy", env, learning_starts=10, policy_kwargs=small_net, seed=0)
+    with pytest.raises(ValueError, match=r"[Mm]ake the counter the last\s+wrapper"):
+        model.learn(20)
+    env.close()
+
+
+def test_a_plain_subprocess_vec_env_counts_its_envs_or_is_refused():
+    make = dict(n_envs=2, vec_env_cls=SubprocVecEnv, vec_env_kwargs=dict(start_method="fork"))
+    uncounted = make_vec_env(PlainSteps, **make)
+    with pytest.warns(UserWarning, match="cumulative reward"), pytest.raises(ValueError, match="wrap each env with"):
+        DFP("MlpPolicy", uncounted)
+    uncounted.close()
+    env = make_vec_env(PlainSteps, wrapper_class=EnvCallCounter, **make)
+    with pytest.warns(UserWarning, match="cumulative reward"):
+        model = DFP("MlpPolicy", env, learning_starts=20, future_steps=[1, 2], policy_kwargs=dict(stream_arch=[8]))
+    model.learn(60)
+    env.reset()  # the user's own SubprocVecEnv, stepped as it is
+    env.step(np.zeros(2, dtype=np.int64))
+    model.learn(60, reset_num_timesteps=False)
+    samples = model.replay_buffer.sample(1000)
+    assert set(np.unique(samples.targets[samples.target_mask.bool()].numpy()).tolist()) <= {1.0, 2.0}
+    env.close()

@@ -261,3 +261,21 @@ def test_set_goal_on_an_env_whose_goal_is_its_own_names_the_fix():
     for env in (OwnGoal(), make_vec_env(OwnGoal, n_envs=2)):
         with pytest.raises(ValueError, match="This env has no set_goal: its goal is its own"):
             set_goal(env, [0.5])
+
+
+def test_the_env_under_a_call_counter_counts_every_call_and_still_pickles_and_copies():
+    import copy
+    import pickle
+
+    from sb3_dfp import EnvCallCounter
+
+    env = gym.make("CartPole-v1")
+    counter = EnvCallCounter(env)
+    counter.reset(seed=0)
+    env.unwrapped.step(0)  # past the counter: the env itself counts it
+    *_, info = counter.step(0)
+    assert info["env_calls"] == (2, 1, 0) and type(env.unwrapped).__name__ == "CartPoleEnv"
+    for copied in (pickle.loads(pickle.dumps(env.unwrapped)), copy.deepcopy(env.unwrapped)):
+        assert isinstance(copied, type(gym.make("CartPole-v1").unwrapped)) and copied.sb3_dfp_base_calls == 3
+        copied.step(1)
+        assert copied.sb3_dfp_base_calls == 4 and env.unwrapped.sb3_dfp_base_calls == 3

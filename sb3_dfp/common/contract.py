@@ -19,9 +19,10 @@ MEASUREMENTS_KEY = "measurements"
 GOAL_KEY = "goal"
 OBSERVATION_KEY = "observation"
 DFP_KEYS = (MEASUREMENTS_KEY, GOAL_KEY)
-# The info entry in which the measurement wrappers count each env's resets and steps, whoever made
-# them: a count that jumps between two of the model's own steps tells it that another caller (an
-# evaluation on the training env) moved the env, so that the stored episode must end there
+# The info entry in which the call counters count each env's resets and steps, whoever made them:
+# (calls through the counter, calls that reached the env past it, whether this call is a reset). A
+# count that moves by more than the model's own step tells it that another caller (an evaluation on
+# the training env) moved the env, so that the stored episode must end there
 ENV_CALLS_KEY = "env_calls"
 # The measurements' dtype: targets are differences of levels, so the levels keep every digit
 MEASUREMENTS_DTYPE = np.float64

@@ -9,8 +9,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.env_util import is_wrapped
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, is_vecenv_wrapped
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from sb3_dfp.common.contract import (
@@ -94,11 +93,64 @@ def own_measure(measure: MeasureFunction | str | type[Measure] | None) -> Measur
     return copy.deepcopy(measure) if isinstance(measure, Measure) else measure
 
 
+_COUNTED_CLASSES: dict[type[gym.Env], type[gym.Env]] = {}
+
+
+def _counted_class(cls: type[gym.Env]) -> type[gym.Env]:
+    """A subclass of an env class whose instances count every reset and step that reaches them (``sb3_dfp_base_calls``)."""
+    if cls not in _COUNTED_CLASSES:
+
+        def reset(self: Any, *args: Any, **kwargs: Any) -> Any:
+            self.sb3_dfp_base_calls += 1
+            return cls.reset(self, *args, **kwargs)
+
+        def step(self: Any, action: Any) -> Any:
+            self.sb3_dfp_base_calls += 1
+            return cls.step(self, action)
+
+        def __reduce_ex__(self: Any, protocol: Any) -> Any:
+            # Pickled as an instance of the env's own class (importable), which counts again once unpickled
+            return _counted_instance, (cls, self.__getstate__())
+
+        # (its methods are in the class' own namespace: a mixin base would change the instances' layout)
+        namespace = {"reset": reset, "step": step, "__reduce_ex__": __reduce_ex__, "sb3_dfp_base_calls": 0}
+        _COUNTED_CLASSES[cls] = type(cls.__name__, (cls,), namespace)
+    return _COUNTED_CLASSES[cls]
+
+
+def _counted_instance(cls: type[gym.Env], state: Any) -> gym.Env:
+    """An unpickled counting env: an instance of the env's own class given its state, then counting."""
+    env = cls.__new__(cls)
+    if hasattr(env, "__setstate__"):
+        env.__setstate__(state)
+    else:
+        env.__dict__.update(state)
+    env.__class__ = _counted_class(cls)
+    return env
+
+
+def count_base_calls(env: gym.Env) -> Any:
+    """
+    The env under all of ``env``'s wrappers (``env.unwrapped``), counting the calls that reach it, from any
+    wrapper or caller (its class becomes a subclass that counts, for this instance only); None if its class
+    cannot be changed (an extension type), whose calls from outside the wrappers then go unseen.
+    """
+    base = env.unwrapped
+    if type(base) not in _COUNTED_CLASSES.values():
+        try:
+            base.__class__ = _counted_class(type(base))
+        except TypeError:
+            return None
+    return base
+
+
 class EnvCallCounter(gym.Wrapper):
     """
-    Count the env's resets and steps, whoever makes them, in ``info["env_calls"]``: a model learns from
-    it that another caller (an evaluation on its training env) moved the env between two of its steps,
-    and ends its stored episode there. DFP adds it to an env that gives its own measurements;
+    Count the env's calls in ``info["env_calls"]``: the resets and steps made through this wrapper,
+    and those that reached the env under it some other way (a caller of the env object itself, or of
+    any wrapper in between). A model learns from it that another caller (an evaluation on its training
+    env) moved the env between two of its steps, and ends its stored episode there. DFP puts it
+    outermost on an env (each env of a ``DummyVecEnv``) whose outermost wrapper is no counter;
     :class:`MeasurementWrapper` counts as it does.
 
     :param env: the env to count the calls of
@@ -107,54 +159,43 @@ class EnvCallCounter(gym.Wrapper):
     def __init__(self, env: gym.Env):
         super().__init__(env)
         self.env_calls = 0
+        self._base = count_base_calls(env)
+        self._base_calls_after = self._base_calls()
+        self.unseen_calls = 0
+
+    def _base_calls(self) -> int:
+        return self._base.sb3_dfp_base_calls if self._base is not None else 0
+
+    def _count(self, info: dict[str, Any], base_calls_before: int, reset: bool) -> dict[str, Any]:
+        """
+        The call's count: this wrapper's calls, the env's calls made since its previous one not through it,
+        and whether it is a reset.
+        """
+        self.env_calls += 1
+        self.unseen_calls += base_calls_before - self._base_calls_after
+        self._base_calls_after = self._base_calls()
+        return {**info, ENV_CALLS_KEY: (self.env_calls, self.unseen_calls, int(reset))}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        before = self._base_calls()
         observation, info = self.env.reset(seed=seed, options=options)
-        self.env_calls += 1
-        return observation, {**info, ENV_CALLS_KEY: self.env_calls}
+        return observation, self._count(info, before, reset=True)
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        before = self._base_calls()
         observation, reward, terminated, truncated, info = self.env.step(action)
-        self.env_calls += 1
-        return observation, reward, terminated, truncated, {**info, ENV_CALLS_KEY: self.env_calls}
-
-
-class VecEnvCallCounter(VecEnvWrapper):
-    """
-    The VecEnv counterpart of :class:`EnvCallCounter`: each env's resets and steps in ``info["env_calls"]``.
-
-    :param venv: the VecEnv to count the calls of
-    :param observation_space: the observation space, if a subclass changes it
-    """
-
-    def __init__(self, venv: VecEnv, observation_space: spaces.Space | None = None):
-        super().__init__(venv, observation_space=observation_space)
-        self.env_calls = np.zeros(self.num_envs, dtype=np.int64)
-
-    def reset(self) -> VecEnvObs:
-        self.env_calls += 1
-        return self.venv.reset()
-
-    def step_wait(self) -> VecEnvStepReturn:
-        observations, rewards, dones, infos = self.venv.step_wait()
-        self.env_calls += 1
-        for info, calls in zip(infos, self.env_calls.tolist(), strict=True):
-            # (a count from inside the envs wins: it also sees a caller of the VecEnv below this wrapper)
-            info.setdefault(ENV_CALLS_KEY, calls)
-        # (the VecEnv resets an env whose episode ended: a call the next step's count includes)
-        self.env_calls[dones] += 1
-        return observations, rewards, dones, infos
+        return observation, reward, terminated, truncated, self._count(info, before, reset=False)
 
 
 def counts_env_calls(env: gym.Env | VecEnv) -> bool:
-    """Whether the env (every env of a VecEnv) counts its calls in ``info["env_calls"]``."""
+    """Whether the env's outermost wrapper is an :class:`EnvCallCounter`; a VecEnv's envs: whether they have one at all."""
     if isinstance(env, VecEnv):
-        return is_vecenv_wrapped(env, VecEnvCallCounter) or all(env.env_is_wrapped(EnvCallCounter))
-    return is_wrapped(env, EnvCallCounter)
+        return all(env.env_is_wrapped(EnvCallCounter))
+    return isinstance(env, EnvCallCounter)
 
 
 def count_inside(env: VecEnv) -> bool:
-    """Wrap a ``DummyVecEnv``'s envs in place with :class:`EnvCallCounter`; whether it could (not a ``SubprocVecEnv``'s)."""
+    """Put :class:`EnvCallCounter` outermost on a ``DummyVecEnv``'s envs, in place; whether it could (a Subproc's: no)."""
     inner = env.unwrapped
     if not isinstance(inner, DummyVecEnv):
         return False
@@ -164,22 +205,20 @@ def count_inside(env: VecEnv) -> bool:
 
 def with_env_call_count(env: gym.Env | VecEnv) -> gym.Env | VecEnv:
     """
-    The env, counting its calls in ``info["env_calls"]``: as it is if it counts them, an env wrapped by
-    :class:`EnvCallCounter`, the envs of a ``DummyVecEnv`` wrapped in place (so that a caller of the VecEnv
-    the user holds is counted too). The envs of another VecEnv (``SubprocVecEnv``) cannot be wrapped from
-    here, and a counter above it would miss a caller of the VecEnv itself: refused, with the fix.
+    The env, counting its calls in ``info["env_calls"]``: as it is if its outermost wrapper counts them,
+    else with :class:`EnvCallCounter` outermost (on each env of a ``DummyVecEnv``, in place). The envs of
+    another VecEnv (``SubprocVecEnv``) cannot be wrapped from here, and a counter above it would miss a
+    caller of the VecEnv itself: they must have a counter, or are refused with the fix.
     """
-    if counts_env_calls(env):
-        return env
     if not isinstance(env, VecEnv):
-        return EnvCallCounter(env)
-    if count_inside(env):
+        return env if counts_env_calls(env) else EnvCallCounter(env)
+    if count_inside(env) or counts_env_calls(env):
         return env
     raise ValueError(
-        f"The envs of this {type(env.unwrapped).__name__} give their own measurements and do not count their "
-        "resets and steps, which DFP needs to end a stored episode where another caller (an evaluation) moves "
-        "the env: wrap each env with sb3_dfp.EnvCallCounter, e.g. make_vec_env(env_id, n_envs, "
-        "vec_env_cls=SubprocVecEnv, wrapper_class=sb3_dfp.EnvCallCounter), or build them with MeasurementWrapper."
+        f"The envs of this {type(env.unwrapped).__name__} do not count their resets and steps, which DFP needs to "
+        "end a stored episode where another caller (an evaluation) moves an env: wrap each env with "
+        "sb3_dfp.EnvCallCounter, e.g. make_vec_env(env_id, n_envs, vec_env_cls=SubprocVecEnv, "
+        "wrapper_class=sb3_dfp.EnvCallCounter), or build them with MeasurementWrapper."
     )
 
 
@@ -310,12 +349,13 @@ class MeasurementWrapper(EnvCallCounter):
         return self._dict_observation(observation, measurements), reward, terminated, truncated, info
 
 
-class VecCumulativeReward(VecEnvCallCounter):
+class VecCumulativeReward(VecEnvWrapper):
     """
     The VecEnv counterpart of ``MeasurementWrapper(env)`` with its defaults: each env's episode
     return so far is the only measurement, the goal is [1], and the VecEnv's own observation is
     kept under ``observation``. DFP wraps a VecEnv of plain observations with it (what
-    ``make_vec_env`` and the RL Zoo build for an entry without ``env_wrapper``).
+    ``make_vec_env`` and the RL Zoo build for an entry without ``env_wrapper``), its envs counting
+    their calls (:func:`with_env_call_count`).
 
     :param venv: the VecEnv to wrap
     """
@@ -349,10 +389,10 @@ class VecCumulativeReward(VecEnvCallCounter):
 
     def reset(self) -> VecEnvObs:
         self.episode_returns[:] = 0.0
-        return self._dict_observation(super().reset(), self.episode_returns)
+        return self._dict_observation(self.venv.reset(), self.episode_returns)
 
     def step_wait(self) -> VecEnvStepReturn:
-        observations, rewards, dones, infos = super().step_wait()
+        observations, rewards, dones, infos = self.venv.step_wait()
         self.episode_returns += rewards
         for env_index in np.flatnonzero(dones):
             # The episode's last observation, which the replay buffer stores as the next one

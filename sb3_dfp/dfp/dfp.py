@@ -4,7 +4,7 @@ import io
 import pathlib
 import warnings
 from collections.abc import Callable, Sequence
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, TypeVar, cast
 
 import numpy as np
 import torch as th
@@ -23,7 +23,7 @@ from sb3_dfp.common.exploration import HeldRandomActions, epsilon_greedy
 from sb3_dfp.common.parameters import DEFAULT_FUTURE_STEPS, NetworkValues, as_float, as_int, check_future_steps
 from sb3_dfp.common.policies import BaseDFPPolicy
 from sb3_dfp.common.utils import masked_mse_loss, objective_statistics, refuse_owned_kwargs
-from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward, count_inside, with_env_call_count
+from sb3_dfp.common.wrappers import MeasurementWrapper, VecCumulativeReward, with_env_call_count
 from sb3_dfp.dfp.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 SelfDFP = TypeVar("SelfDFP", bound="DFP")
@@ -189,8 +189,10 @@ class DFP(OffPolicyAlgorithm):
         self._lr_decayed = False
         # Per env, the random actions held while collecting (exploration_max_duration > 1), made by _setup_model
         self._held_random_actions: HeldRandomActions | None = None
-        # Per env, its ENV_CALLS_KEY count as of the model's last step (None: unknown, after a reset)
+        # Per env, its ENV_CALLS_KEY count as of the model's last step (None: not learning yet)
         self._env_calls_seen: np.ndarray | None = None
+        # Whether a step since the last reset made by learn moved each counter by one call, as it should
+        self._counted_once_per_step = True
 
         if _init_setup_model:
             self._setup_model()
@@ -204,14 +206,13 @@ class DFP(OffPolicyAlgorithm):
                 "sb3_dfp.MeasurementWrapper to choose the measurements.",
                 stacklevel=2,
             )
-            if isinstance(env, VecEnv):
-                # (counted inside the envs where it can be: a caller of the VecEnv the user holds is seen too)
-                count_inside(env)
-                env = VecCumulativeReward(env)
-            else:
-                env = MeasurementWrapper(env)
+            # (its envs count their calls, so that an evaluation on the env ends the stored episode)
+            env = (
+                VecCumulativeReward(cast(VecEnv, with_env_call_count(env)))
+                if isinstance(env, VecEnv)
+                else MeasurementWrapper(env)
+            )
         else:
-            # (an env with its own measurements: counted, so that an evaluation on it ends the stored episode)
             env = with_env_call_count(env)
         check_dfp_env(env)
         return BaseAlgorithm._wrap_env(env, verbose, monitor_wrapper)
@@ -366,7 +367,9 @@ class DFP(OffPolicyAlgorithm):
             self._lr_decayed = False
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         if new_episodes:
-            self._env_calls_seen = None  # (the envs were reset: the count starts again from their first step)
+            # The envs were just reset, and nothing else steps them before the first step: a count that
+            # moves more there comes from a wrapper above the counter that makes several calls a step
+            self._start_counts()
             self._on_episode_end(np.arange(self.n_envs))
         return result
 
@@ -421,22 +424,61 @@ class DFP(OffPolicyAlgorithm):
     ) -> None:
         if self._moved_elsewhere(infos, dones):
             # Another caller (an evaluation on the training env) reset or stepped it since the model's last
-            # step: this transition joins two episodes. Not stored; the stored episodes end where they were
+            # step: this transition joins two episodes. Not stored; the stored episodes end where they were,
+            # and the envs start new ones (the measurements of the one under way missed that caller's steps)
             replay_buffer.truncate_last_trajectory()
-            self._last_obs = new_obs
+            assert self.env is not None
+            self._last_obs = self.env.reset()  # type: ignore[assignment]
+            self._last_episode_starts = np.ones(self.n_envs, dtype=bool)
             if self._vec_normalize_env is not None:
                 self._last_original_obs = self._vec_normalize_env.get_original_obs()
+            self._start_counts()
+            self._counted_once_per_step = True  # (a callback may move it again before the next step)
             self._on_episode_end(np.arange(self.n_envs))
             return
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
         if dones.any():
             self._on_episode_end(np.flatnonzero(dones))
 
+    @staticmethod
+    def _counts(infos: list[dict[str, Any]]) -> np.ndarray:
+        """
+        Per env, its ``ENV_CALLS_KEY`` count: the calls through its counter, those past it, and whether the last
+        call was a reset ([-1, -1, -1]: not counted).
+        """
+        return np.array([info.get(ENV_CALLS_KEY, (-1, -1, -1)) for info in infos], dtype=np.int64).reshape(len(infos), 3)
+
+    def _start_counts(self) -> None:
+        """The envs' counts right after a reset, before anything else can step them."""
+        assert self.env is not None
+        self._env_calls_seen = self._counts(self.env.unwrapped.reset_infos)
+        if (self._env_calls_seen[:, 2] == 0).any():
+            raise ValueError(
+                "An env's reset ends with a step that its call counter sees (a wrapper above sb3_dfp.EnvCallCounter "
+                "or MeasurementWrapper steps the env on reset, as a no-op start does): make the counter the last "
+                "wrapper, e.g. wrapper_class=sb3_dfp.EnvCallCounter in make_vec_env (in the RL Zoo: the last of env_wrapper)."
+            )
+        self._counted_once_per_step = False
+
     def _moved_elsewhere(self, infos: list[dict[str, Any]], dones: np.ndarray) -> bool:
         """Whether an env was reset or stepped by another caller since the model's previous step (``ENV_CALLS_KEY``)."""
-        calls = np.array([info.get(ENV_CALLS_KEY, -1) for info in infos])
-        previous, self._env_calls_seen = self._env_calls_seen, calls + dones  # (an ended episode's env is reset)
-        return previous is not None and bool(((calls != previous + 1) & (calls >= 0)).any())
+        counts = self._counts(infos)[:, :2]
+        previous = self._env_calls_seen
+        self._env_calls_seen = self._counts(infos)
+        self._env_calls_seen[:, 0] += dones  # (an ended episode's env is reset by the VecEnv: one call)
+        if previous is None:
+            return False
+        # One call through the counter (this step), none past it
+        moved = bool((((counts[:, 0] != previous[:, 0] + 1) | (counts[:, 1] != previous[:, 1])) & (counts[:, 0] >= 0)).any())
+        if moved and not self._counted_once_per_step:
+            raise ValueError(
+                "An env's call counter moved by more than the model's first step after a reset: a wrapper above "
+                "sb3_dfp.EnvCallCounter (or MeasurementWrapper) makes several calls per step (an action repeat). "
+                "Make the counter the last wrapper, e.g. RepeatAction inside MeasurementWrapper, or "
+                "wrapper_class=sb3_dfp.EnvCallCounter in make_vec_env (in the RL Zoo: the last of env_wrapper)."
+            )
+        self._counted_once_per_step = True
+        return moved
 
     def _on_episode_end(self, env_indices: np.ndarray) -> None:
         """
@@ -582,4 +624,4 @@ class DFP(OffPolicyAlgorithm):
 
     def _excluded_save_params(self) -> list[str]:
         # What the collection keeps per episode: a loaded model starts new episodes (as SB3's load resets the env)
-        return [*super()._excluded_save_params(), "_held_random_actions", "_env_calls_seen"]
+        return [*super()._excluded_save_params(), "_held_random_actions", "_env_calls_seen", "_counted_once_per_step"]
