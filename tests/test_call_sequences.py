@@ -457,3 +457,49 @@ def test_a_plain_subprocess_vec_env_counts_its_envs_or_is_refused():
     samples = model.replay_buffer.sample(1000)
     assert set(np.unique(samples.targets[samples.target_mask.bool()].numpy()).tolist()) <= {1.0, 2.0}
     env.close()
+
+
+def test_a_callback_that_stops_the_training_or_saves_the_buffer_sees_every_step_stored(tmp_path):
+    from stable_baselines3.common.callbacks import CheckpointCallback, StopTrainingOnMaxEpisodes
+
+    model = small_ledger_model(n_envs=2)
+    model.learn(1000, callback=StopTrainingOnMaxEpisodes(2))  # (SB3 stops before it stores the step)
+    assert model.replay_buffer.pos * 2 == model.num_timesteps
+    model.learn(60, reset_num_timesteps=False, callback=CheckpointCallback(20, str(tmp_path), save_replay_buffer=True))
+    assert model.replay_buffer.pos * 2 == model.num_timesteps
+    check_every_stored_target(model)
+    saved = sorted(tmp_path.glob("rl_model_*_steps.zip"))
+    assert saved
+    for path in saved:  # each checkpoint's buffer holds the step it was saved at
+        checkpoint = DFP.load(path)
+        checkpoint.load_replay_buffer(
+            path.with_name(path.name.replace("rl_model_", "rl_model_replay_buffer_")).with_suffix(".pkl")
+        )
+        assert checkpoint.replay_buffer.pos * 2 == checkpoint.num_timesteps
+
+
+class LargeReward(gym.Env):
+    """A reward of 1e7 + 0.1, then 0.1 a step: float32 holds neither the return nor the first reward."""
+
+    observation_space = spaces.Box(0.0, 100.0, (1,), np.float32)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        self.steps = 0
+        return np.zeros(1, np.float32), {}
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+        self.steps += 1
+        reward = LEVEL + 0.1 if self.steps == 1 else 0.1
+        return np.array([self.steps], np.float32), reward, False, self.steps >= 20, {}
+
+
+def test_the_return_of_a_vec_env_of_plain_envs_keeps_the_envs_own_rewards():
+    # (SB3's VecEnvs keep their rewards as float32, which rounds 1e7 + 0.1 to 1e7)
+    with pytest.warns(UserWarning, match="cumulative reward"):
+        model = DFP("MlpPolicy", DummyVecEnv([LargeReward]), learning_starts=5, future_steps=[1, 2])
+    model.learn(30)
+    stored = slice(0, model.replay_buffer.pos)
+    steps = model.replay_buffer.observations["observation"][stored, 0, 0].astype(np.float64)
+    levels = model.replay_buffer.observations["measurements"][stored, 0, 0]
+    np.testing.assert_allclose(levels, np.where(steps > 0, LEVEL + 0.1 * steps, 0.0), rtol=0, atol=1e-6)

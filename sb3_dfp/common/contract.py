@@ -24,6 +24,9 @@ DFP_KEYS = (MEASUREMENTS_KEY, GOAL_KEY)
 # count that moves by more than the model's own step tells it that another caller (an evaluation on
 # the training env) moved the env, so that the stored episode must end there
 ENV_CALLS_KEY = "env_calls"
+# The info entry in which a call counter keeps the step's reward as the env gave it: a VecEnv keeps its
+# rewards as float32, which the cumulative reward of a VecEnv of plain envs would sum otherwise
+REWARD_KEY = "env_reward"
 # The measurements' dtype: targets are differences of levels, so the levels keep every digit
 MEASUREMENTS_DTYPE = np.float64
 

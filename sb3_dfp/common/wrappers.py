@@ -19,6 +19,7 @@ from sb3_dfp.common.contract import (
     MEASUREMENTS_DTYPE,
     MEASUREMENTS_KEY,
     OBSERVATION_KEY,
+    REWARD_KEY,
     check_goal,
     check_measurement_space,
 )
@@ -184,7 +185,13 @@ class EnvCallCounter(gym.Wrapper):
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         before = self._base_calls()
         observation, reward, terminated, truncated, info = self.env.step(action)
-        return observation, reward, terminated, truncated, self._count(info, before, reset=False)
+        return (
+            observation,
+            reward,
+            terminated,
+            truncated,
+            {**self._count(info, before, reset=False), REWARD_KEY: float(reward)},
+        )
 
 
 def counts_env_calls(env: gym.Env | VecEnv) -> bool:
@@ -393,7 +400,11 @@ class VecCumulativeReward(VecEnvWrapper):
 
     def step_wait(self) -> VecEnvStepReturn:
         observations, rewards, dones, infos = self.venv.step_wait()
-        self.episode_returns += rewards
+        # The envs' own rewards where their counters kept them (and nothing above changed them): float64
+        kept = [info.get(REWARD_KEY) for info in infos]
+        self.episode_returns += [
+            reward if own is None or np.float32(own) != reward else own for own, reward in zip(kept, rewards, strict=True)
+        ]
         for env_index in np.flatnonzero(dones):
             # The episode's last observation, which the replay buffer stores as the next one
             if "terminal_observation" in infos[env_index]:

@@ -10,6 +10,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm, maybe_make_env
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.preprocessing import get_obs_shape
@@ -35,6 +36,25 @@ INTEGER_PARAMETERS = dict(
 FRACTION_PARAMETERS = (
     "lr_decay_fraction", "exploration_fraction", "exploration_initial_eps", "exploration_final_eps", "event_replay_fraction"
 )  # fmt: skip
+
+
+class StoreBeforeCallbacks(CallbackList):
+    """
+    The callbacks of ``learn``, run once the step's transition is stored (SB3 stores it after them): a
+    checkpoint's replay buffer holds the step, and a callback that stops the training loses none.
+
+    :param callback: the callbacks as SB3 made them, already initialised
+    """
+
+    def __init__(self, callback: BaseCallback):
+        super().__init__([callback])
+
+    def _init_callback(self) -> None:
+        pass  # (the callback is initialised already)
+
+    def _on_step(self) -> bool:
+        cast("DFP", self.model)._store_step(self.locals)
+        return super()._on_step()
 
 
 class DFP(OffPolicyAlgorithm):
@@ -193,6 +213,8 @@ class DFP(OffPolicyAlgorithm):
         self._env_calls_seen: np.ndarray | None = None
         # Whether a step since the last reset made by learn moved each counter by one call, as it should
         self._counted_once_per_step = True
+        # Whether the step collect_rollouts took is stored already (before its callbacks)
+        self._step_stored = False
 
         if _init_setup_model:
             self._setup_model()
@@ -365,6 +387,7 @@ class DFP(OffPolicyAlgorithm):
             self.replay_buffer.truncate_last_trajectory()
         if reset_num_timesteps:
             self._lr_decayed = False
+        self._step_stored = False  # (a callback that stopped the last learn left its step stored)
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         if new_episodes:
             # The envs were just reset, and nothing else steps them before the first step: a count that
@@ -413,6 +436,23 @@ class DFP(OffPolicyAlgorithm):
         if truncate_last_traj:
             self.replay_buffer.truncate_last_trajectory()
 
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        stored_first = StoreBeforeCallbacks(super()._init_callback(callback, progress_bar))
+        stored_first.init_callback(self)
+        return stored_first
+
+    def _store_step(self, collected: dict[str, Any]) -> None:
+        """Store the step ``collect_rollouts`` just took, from its locals, before the callbacks run."""
+        self._store(
+            collected["replay_buffer"],
+            collected["buffer_actions"],
+            collected["new_obs"],
+            collected["rewards"],
+            collected["dones"],
+            collected["infos"],
+        )
+        self._step_stored = True
+
     def _store_transition(
         self,
         replay_buffer: Any,
@@ -422,6 +462,20 @@ class DFP(OffPolicyAlgorithm):
         dones: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
+        if not self._step_stored:  # (stored before the callbacks, by StoreBeforeCallbacks)
+            self._store(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+        self._step_stored = False
+
+    def _store(
+        self,
+        replay_buffer: Any,
+        buffer_action: np.ndarray,
+        new_obs: Any,
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        """Store the transition, unless another caller moved an env since the model's last step (then end the episodes)."""
         if self._moved_elsewhere(infos, dones):
             # Another caller (an evaluation on the training env) reset or stepped it since the model's last
             # step: this transition joins two episodes. Not stored; the stored episodes end where they were,
@@ -624,4 +678,10 @@ class DFP(OffPolicyAlgorithm):
 
     def _excluded_save_params(self) -> list[str]:
         # What the collection keeps per episode: a loaded model starts new episodes (as SB3's load resets the env)
-        return [*super()._excluded_save_params(), "_held_random_actions", "_env_calls_seen", "_counted_once_per_step"]
+        return [
+            *super()._excluded_save_params(),
+            "_held_random_actions",
+            "_env_calls_seen",
+            "_counted_once_per_step",
+            "_step_stored",
+        ]
