@@ -503,3 +503,17 @@ def test_the_return_of_a_vec_env_of_plain_envs_keeps_the_envs_own_rewards():
     steps = model.replay_buffer.observations["observation"][stored, 0, 0].astype(np.float64)
     levels = model.replay_buffer.observations["measurements"][stored, 0, 0]
     np.testing.assert_allclose(levels, np.where(steps > 0, LEVEL + 0.1 * steps, 0.0), rtol=0, atol=1e-6)
+
+
+def test_a_model_loaded_without_a_reset_trusts_no_step_from_before_the_load(tmp_path):
+    # load(force_reset=False) keeps the saved last observation; the env may have moved on since
+    model = small_ledger_model()
+    env = model.get_env()
+    model.learn(60)
+    model.save(tmp_path / "model")
+    model.save_replay_buffer(tmp_path / "buffer")
+    evaluate_policy(model, env, n_eval_episodes=2)
+    loaded = DFP.load(tmp_path / "model", env=env, force_reset=False)
+    loaded.load_replay_buffer(tmp_path / "buffer")
+    loaded.learn(40, reset_num_timesteps=False)
+    check_every_stored_target(loaded)

@@ -170,6 +170,14 @@ def test_the_models_training_env_is_refused():
     trained_on_a_gym_env = DFP("MlpPolicy", training_env, policy_kwargs=SMALL_NET)
     with pytest.raises(ValueError, match="own training env"):
         evaluate_goals(trained_on_a_gym_env, training_env, [[1.0, 0.0]])
+    # The same envs under another wrapper, or in another DummyVecEnv
+    for same_envs in (Monitor(training_env), DummyVecEnv([lambda: training_env])):
+        with pytest.raises(ValueError, match="own training env"):
+            evaluate_goals(trained_on_a_gym_env, same_envs, [[1.0, 0.0]])
+    trained_on_a_vec_env = DFP("MlpPolicy", DummyVecEnv([lambda: counters_env(3)]), policy_kwargs=SMALL_NET)
+    sub_envs = trained_on_a_vec_env.get_env().unwrapped.envs
+    with pytest.raises(ValueError, match="own training env"):
+        evaluate_goals(trained_on_a_vec_env, DummyVecEnv([lambda: sub_envs[0]]), [[1.0, 0.0]])
 
 
 @pytest.mark.parametrize(

@@ -99,24 +99,25 @@ def _vec_env_layers(venv: VecEnv) -> list[VecEnv]:
     return layers
 
 
+def _base_envs(env: gym.Env | VecEnv) -> list[gym.Env]:
+    """The envs under every wrapper (``unwrapped``) of a gym env, or of a VecEnv's envs where it holds them (a DummyVecEnv)."""
+    if isinstance(env, VecEnv):
+        return [sub_env.unwrapped for sub_env in getattr(env.unwrapped, "envs", ())]
+    return [env.unwrapped]
+
+
 def _is_training_env(model: PolicyPredictor, env: gym.Env | VecEnv) -> bool:
-    """Whether ``env`` is the model's training env, a wrapper of it, what it wraps, or one of its envs."""
+    """Whether ``env`` plays any env the model trains on: its training env, a wrapper of it, what it wraps, its envs."""
     training_env = model.get_env() if isinstance(model, BaseAlgorithm) else None
     if training_env is None:
         return False
-    training_layers = _vec_env_layers(training_env)
     if isinstance(env, VecEnv):
-        return any(layer is training_layer for layer in _vec_env_layers(env) for training_layer in training_layers)
-    for training_layer in training_layers:
-        # A gym env given to the model is in its DummyVecEnv, under the Monitor SB3 may have added
-        for layer in getattr(training_layer, "envs", ()):
-            while True:
-                if layer is env:
-                    return True
-                if not isinstance(layer, gym.Wrapper):
-                    break
-                layer = layer.env
-    return False
+        training_layers = _vec_env_layers(training_env)
+        if any(layer is training_layer for layer in _vec_env_layers(env) for training_layer in training_layers):
+            return True
+    # (the same envs under other wrappers, or in another DummyVecEnv)
+    training_bases = {id(base) for base in _base_envs(training_env)}
+    return any(id(base) in training_bases for base in _base_envs(env))
 
 
 class _EpisodeRecord:

@@ -209,7 +209,7 @@ class DFP(OffPolicyAlgorithm):
         self._lr_decayed = False
         # Per env, the random actions held while collecting (exploration_max_duration > 1), made by _setup_model
         self._held_random_actions: HeldRandomActions | None = None
-        # Per env, its ENV_CALLS_KEY count as of the model's last step (None: not learning yet)
+        # Per env, its ENV_CALLS_KEY count as of the model's last step (None: unknown, not saved)
         self._env_calls_seen: np.ndarray | None = None
         # Whether a step since the last reset made by learn moved each counter by one call, as it should
         self._counted_once_per_step = True
@@ -521,7 +521,9 @@ class DFP(OffPolicyAlgorithm):
         self._env_calls_seen = self._counts(infos)
         self._env_calls_seen[:, 0] += dones  # (an ended episode's env is reset by the VecEnv: one call)
         if previous is None:
-            return False
+            # No count since a load that kept the saved last observation (force_reset=False): where the env
+            # went since is unknown, so this transition is not trusted
+            return True
         # One call through the counter (this step), none past it
         moved = bool((((counts[:, 0] != previous[:, 0] + 1) | (counts[:, 1] != previous[:, 1])) & (counts[:, 0] >= 0)).any())
         if moved and not self._counted_once_per_step:
