@@ -517,3 +517,17 @@ def test_a_model_loaded_without_a_reset_trusts_no_step_from_before_the_load(tmp_
     loaded.load_replay_buffer(tmp_path / "buffer")
     loaded.learn(40, reset_num_timesteps=False)
     check_every_stored_target(loaded)
+
+
+def test_a_callback_that_moves_the_env_before_the_first_step_is_named():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class ResetAtStart(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.training_env.reset()
+
+        def _on_step(self) -> bool:
+            return True
+
+    with pytest.raises(ValueError, match="a callback moved the training env before that step"):
+        small_ledger_model().learn(20, callback=ResetAtStart())

@@ -225,7 +225,8 @@ def with_env_call_count(env: gym.Env | VecEnv) -> gym.Env | VecEnv:
         f"The envs of this {type(env.unwrapped).__name__} do not count their resets and steps, which DFP needs to "
         "end a stored episode where another caller (an evaluation) moves an env: wrap each env with "
         "sb3_dfp.EnvCallCounter, e.g. make_vec_env(env_id, n_envs, vec_env_cls=SubprocVecEnv, "
-        "wrapper_class=sb3_dfp.EnvCallCounter), or build them with MeasurementWrapper."
+        "wrapper_class=sb3_dfp.EnvCallCounter), or build them with MeasurementWrapper (in the RL Zoo: "
+        "sb3_dfp.EnvCallCounter or sb3_dfp.MeasurementWrapper last in env_wrapper)."
     )
 
 

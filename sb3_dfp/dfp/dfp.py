@@ -528,10 +528,12 @@ class DFP(OffPolicyAlgorithm):
         moved = bool((((counts[:, 0] != previous[:, 0] + 1) | (counts[:, 1] != previous[:, 1])) & (counts[:, 0] >= 0)).any())
         if moved and not self._counted_once_per_step:
             raise ValueError(
-                "An env's call counter moved by more than the model's first step after a reset: a wrapper above "
-                "sb3_dfp.EnvCallCounter (or MeasurementWrapper) makes several calls per step (an action repeat). "
-                "Make the counter the last wrapper, e.g. RepeatAction inside MeasurementWrapper, or "
-                "wrapper_class=sb3_dfp.EnvCallCounter in make_vec_env (in the RL Zoo: the last of env_wrapper)."
+                "An env's call counter moved by more than the model's first step after learn's reset. Either a "
+                "callback moved the training env before that step (in on_training_start or on_rollout_start: evaluate "
+                "on a separate env there), or a wrapper above sb3_dfp.EnvCallCounter (or MeasurementWrapper) makes "
+                "several calls per step (an action repeat): make the counter the last wrapper, e.g. RepeatAction "
+                "inside MeasurementWrapper, or wrapper_class=sb3_dfp.EnvCallCounter in make_vec_env (in the RL Zoo: "
+                "the last of env_wrapper)."
             )
         self._counted_once_per_step = True
         return moved
