@@ -215,6 +215,8 @@ class DFP(OffPolicyAlgorithm):
         self._counted_once_per_step = True
         # Whether the step collect_rollouts took is stored already (before its callbacks)
         self._step_stored = False
+        # Whether learn continues from a last observation whose counts were not kept (a load)
+        self._counts_unknown = False
 
         if _init_setup_model:
             self._setup_model()
@@ -389,6 +391,8 @@ class DFP(OffPolicyAlgorithm):
             self._lr_decayed = False
         self._step_stored = False  # (a callback that stopped the last learn left its step stored)
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        # (a continued learn with no count: a load that kept the saved last observation)
+        self._counts_unknown = not new_episodes and self._env_calls_seen is None
         if new_episodes:
             # The envs were just reset, and nothing else steps them before the first step: a count that
             # moves more there comes from a wrapper above the counter that makes several calls a step
@@ -521,9 +525,10 @@ class DFP(OffPolicyAlgorithm):
         self._env_calls_seen = self._counts(infos)
         self._env_calls_seen[:, 0] += dones  # (an ended episode's env is reset by the VecEnv: one call)
         if previous is None:
-            # No count since a load that kept the saved last observation (force_reset=False): where the env
-            # went since is unknown, so this transition is not trusted
-            return True
+            # No count to compare with: after a load that kept the saved last observation (force_reset=False)
+            # where the env went since is unknown, so this transition is not trusted
+            unknown, self._counts_unknown = self._counts_unknown, False
+            return unknown
         # One call through the counter (this step), none past it
         moved = bool((((counts[:, 0] != previous[:, 0] + 1) | (counts[:, 1] != previous[:, 1])) & (counts[:, 0] >= 0)).any())
         if moved and not self._counted_once_per_step:
