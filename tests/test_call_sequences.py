@@ -478,15 +478,8 @@ def test_a_callback_that_stops_the_training_or_saves_the_buffer_sees_every_step_
         assert checkpoint.replay_buffer.pos * 2 == checkpoint.num_timesteps
 
 
-class LargeReward(gym.Env):
-    """A reward of 1e7 + 0.1, then 0.1 a step: float32 holds neither the return nor the first reward."""
-
-    observation_space = spaces.Box(0.0, 100.0, (1,), np.float32)
-    action_space = spaces.Discrete(2)
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        self.steps = 0
-        return np.zeros(1, np.float32), {}
+class LargeReward(PlainSteps):
+    """A reward of 1e7 + 0.1, then 0.1 a step, 20-step episodes: float32 holds neither the return nor the first reward."""
 
     def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
         self.steps += 1

@@ -447,7 +447,8 @@ class DFP(OffPolicyAlgorithm):
 
     def _store_step(self, collected: dict[str, Any]) -> None:
         """Store the step ``collect_rollouts`` just took, from its locals, before the callbacks run."""
-        self._store(
+        self._step_stored = False  # (a callback that stopped the last collection left its step marked stored)
+        self._store_transition(
             collected["replay_buffer"],
             collected["buffer_actions"],
             collected["new_obs"],
@@ -466,20 +467,10 @@ class DFP(OffPolicyAlgorithm):
         dones: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
-        if not self._step_stored:  # (stored before the callbacks, by StoreBeforeCallbacks)
-            self._store(replay_buffer, buffer_action, new_obs, reward, dones, infos)
-        self._step_stored = False
-
-    def _store(
-        self,
-        replay_buffer: Any,
-        buffer_action: np.ndarray,
-        new_obs: Any,
-        reward: np.ndarray,
-        dones: np.ndarray,
-        infos: list[dict[str, Any]],
-    ) -> None:
         """Store the transition, unless another caller moved an env since the model's last step (then end the episodes)."""
+        if self._step_stored:  # (stored before the callbacks, by StoreBeforeCallbacks)
+            self._step_stored = False
+            return
         if self._moved_elsewhere(infos, dones):
             # Another caller (an evaluation on the training env) reset or stepped it since the model's last
             # step: this transition joins two episodes. Not stored; the stored episodes end where they were,
