@@ -114,6 +114,11 @@ def report(result: dict[str, Any], out: Path | None) -> None:
             file.write(line + "\n")
 
 
+def read_results(path: Path) -> list[dict[str, Any]]:
+    """The result lines of a JSON lines file."""
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
 def recorded_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The run's ``--hyperparams`` for its result line, so that a probe's line says what it overrode (nothing if none)."""
     return {"hyperparams": args.hyperparams} if args.hyperparams else {}

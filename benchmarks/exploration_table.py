@@ -24,6 +24,29 @@ def setting_name(result: dict[str, Any]) -> str:
     return f"{result['algo']} ({overrides or 'shipped entry'}), {result['steps'] // 1000}k steps"
 
 
+def training_blue(run: dict[str, Any]) -> int:
+    """The blue goals a run reached while training."""
+    return int(run["training_goals"][1])
+
+
+def test_blue(run: dict[str, Any]) -> float:
+    """The blue goals per episode of a run's final greedy policy asked for [0, 1]."""
+    return run["test_goals"]["[0.0, 1.0]"][1]
+
+
+def targets_met(runs: list[dict[str, Any]]) -> tuple[int, int, int]:
+    """
+    How many runs reach blue while training, how many reach it at least ``MIN_TRAINING_VISITS``
+    times, and how many greedy policies asked for [0, 1] reach at least ``MIN_TEST_BLUE`` per episode.
+    """
+    visits = [training_blue(run) for run in runs]
+    return (
+        sum(visit > 0 for visit in visits),
+        sum(visit >= MIN_TRAINING_VISITS for visit in visits),
+        sum(test_blue(run) >= MIN_TEST_BLUE for run in runs),
+    )
+
+
 def table(results: list[dict[str, Any]]) -> str:
     settings: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for result in results:
@@ -38,16 +61,14 @@ def table(results: list[dict[str, Any]]) -> str:
             first = f" ({run['first_blue_step']})" if run["first_blue_step"] is not None else ""
             test = run["test_goals"]
             lines.append(
-                f"| {name} | {run['seed']} | {int(run['training_goals'][1])}{first} | "
+                f"| {name} | {run['seed']} | {training_blue(run)}{first} | "
                 f"{' / '.join(map(str, test['[0.0, 1.0]']))} | {' / '.join(map(str, test['[1.0, 1.0]']))} |"
             )
-        visits = [int(run["training_goals"][1]) for run in runs]
-        test_blue = [run["test_goals"]["[0.0, 1.0]"][1] for run in runs]
+        found, visited, followed = targets_met(runs)
         summaries.append(
-            f"- {name}, {len(runs)} seeds: blue found in {sum(v > 0 for v in visits)}, "
-            f">= {MIN_TRAINING_VISITS} visits in {sum(v >= MIN_TRAINING_VISITS for v in visits)} "
-            f"(visits {sorted(visits)}); asked for [0, 1], >= {MIN_TEST_BLUE} blue per episode in "
-            f"{sum(b >= MIN_TEST_BLUE for b in test_blue)} (target: every seed, and {MIN_TEST_SEEDS} of 5)"
+            f"- {name}, {len(runs)} seeds: blue found in {found}, >= {MIN_TRAINING_VISITS} visits in {visited} "
+            f"(visits {sorted(training_blue(run) for run in runs)}); asked for [0, 1], >= {MIN_TEST_BLUE} blue per "
+            f"episode in {followed} (target: every seed, and {MIN_TEST_SEEDS} of 5)"
         )
     return "\n".join([*lines, "", *summaries])
 

@@ -36,6 +36,18 @@ def seed_targets(test_goals: dict[str, list[float]]) -> dict[str, bool]:
     }
 
 
+def seeds_meeting_targets(sampled: list[dict[str, Any]]) -> dict[str, int]:
+    """How many of the sampled-goal models meet each per-seed target."""
+    met = [seed_targets(result["test_goals"]) for result in sampled]
+    return {target: sum(targets[target] for targets in met) for target in met[0]}
+
+
+def mean_green(results: list[dict[str, Any]]) -> float:
+    """The green goals per episode asked for [1, 0], averaged over the models."""
+    # (numpy's float: a ratio to a reference of 0, a short run's, is inf rather than an error)
+    return np.mean([result["test_goals"][GOALS[0]][0] for result in results])
+
+
 def green_kept_per_seed(sampled: list[dict[str, Any]], fixed: list[dict[str, Any]]) -> list[bool]:
     """
     Per sampled-goal model, whether [1, 0]'s green reaches 90% of the fixed-goal reference's: the
@@ -43,8 +55,8 @@ def green_kept_per_seed(sampled: list[dict[str, Any]], fixed: list[dict[str, Any
     """
     green = {result["seed"]: result["test_goals"][GOALS[0]][0] for result in fixed}
     # Over every reference model, as the ratio of means is
-    mean_green = np.mean([result["test_goals"][GOALS[0]][0] for result in fixed])
-    return [result["test_goals"][GOALS[0]][0] >= 0.9 * green.get(result["seed"], mean_green) for result in sampled]
+    fixed_green = mean_green(fixed)
+    return [result["test_goals"][GOALS[0]][0] >= 0.9 * green.get(result["seed"], fixed_green) for result in sampled]
 
 
 def table(results: list[dict[str, Any]]) -> str:
@@ -64,12 +76,10 @@ def table(results: list[dict[str, Any]]) -> str:
             name, met_cell = f"fixed goal {result['train_goal']}", "(reference)"
         lines.append(f"| {name} | {result['seed']} | " + " | ".join(cells) + f" | {met_cell} |")
     lines.append("")
-    for target in seed_targets(sampled[0]["test_goals"]):
-        n_met = sum(seed_targets(result["test_goals"])[target] for result in sampled)
+    for target, n_met in seeds_meeting_targets(sampled).items():
         lines.append(f"- {target}: {n_met} of {len(sampled)} seeds")
     if fixed:
-        sampled_green = np.mean([result["test_goals"][GOALS[0]][0] for result in sampled])
-        fixed_green = np.mean([result["test_goals"][GOALS[0]][0] for result in fixed])
+        sampled_green, fixed_green = mean_green(sampled), mean_green(fixed)
         lines.append(
             f"- [1,0] green, sampled-goal models {sampled_green:.2f} against fixed-goal {fixed_green:.2f} "
             f"({sampled_green / fixed_green:.0%}; target >= 90%)"

@@ -29,7 +29,6 @@ The measure is the package's :class:`sb3_dfp.envs.AcrobotMeasure` (the zoo entry
 """
 
 import argparse
-import json
 import math
 import time
 from collections.abc import Sequence
@@ -40,7 +39,15 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 import yaml
-from benchmark_utils import load_entry, make_model, manifest, monitored_env_steps, report, resolved_hyperparameters
+from benchmark_utils import (
+    load_entry,
+    make_model,
+    manifest,
+    monitored_env_steps,
+    read_results,
+    report,
+    resolved_hyperparameters,
+)
 from gymnasium import spaces
 from gymnasium.wrappers import RepeatAction
 from stable_baselines3.common.base_class import BaseAlgorithm
@@ -276,11 +283,6 @@ def test_saved(path: Path, args: argparse.Namespace) -> dict[str, Any]:
     result = {"setup": "dfp-example", "seed": model.seed, "model": str(path), "evaluations": evaluations}
     result["manifest"] = manifest([model.seed], resolved_hyperparameters(model), **details)
     return result
-
-
-def read_results(path: Path) -> list[dict[str, Any]]:
-    """The result lines of a JSON lines file."""
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
 def plot(results: list[dict[str, Any]], picture: Path, seeds: Sequence[int]) -> None:

@@ -11,7 +11,8 @@ episodes (SB3's ``EvalCallback``) give the learning curve and the first time at 
 env steps and in training seconds (the evaluations' own time excluded).
 
 ``train`` runs what the folder does not hold yet (one JSON file per run, with its manifest, beside
-the zoo's log folder); ``table`` writes the page and the learning curves from the files:
+the zoo's log folder); ``table`` writes the page and the learning curves from the files, with the
+other shipped entries' section read from their own result files (``other_entries.py``):
 
     python benchmarks/zoo_benchmark.py train --env Acrobot-v1 --algo dfp dqn
     python benchmarks/zoo_benchmark.py table
@@ -28,7 +29,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
-from benchmark_utils import REPOSITORY, load_entry, manifest, monitored_env_steps, resolved_hyperparameters
+from benchmark_utils import REPOSITORY, load_entry, manifest, monitored_env_steps, read_results, resolved_hyperparameters
+from other_entries import Table, section, tables, wrapped
 from rl_zoo3.exp_manager import ExperimentManager
 from sample_efficiency import TimedEvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -309,10 +311,11 @@ EARLIER_HEADER = (
     "|---|---|---|---|---|---|---|"
 )
 # The pages that quote the tables: a block opened by "<!-- benchmark: ENV ... -->" (the results table's rows
-# of those envs) or "<!-- benchmark-earlier: ALGO ... -->" (the earlier runs' rows of those algorithms,
-# by their names) and closed by "<!-- /benchmark -->"
+# of those envs), "<!-- benchmark-earlier: ALGO ... -->" (the earlier runs' rows of those algorithms,
+# by their names) or "<!-- benchmark-entries: TABLE[; ROW; ...] -->" (an other entries' table, or its rows
+# of those first cells) and closed by "<!-- /benchmark -->"
 QUOTING_PAGES = (REPOSITORY / "README.md", REPOSITORY / "docs" / "dfp.md", REPOSITORY / "docs" / "ensemble_dfp.md")
-BLOCK = re.compile(r"(<!-- (benchmark|benchmark-earlier): ([^>]*?) -->\n)(.*?)(<!-- /benchmark -->)", re.S)
+BLOCK = re.compile(r"(<!-- (benchmark|benchmark-earlier|benchmark-entries): ([^>]*?) -->\n)(.*?)(<!-- /benchmark -->)", re.S)
 
 
 def cells(row: str) -> list[str]:
@@ -320,14 +323,25 @@ def cells(row: str) -> list[str]:
     return [cell.strip() for cell in row.strip().strip("|").split("|")]
 
 
-def quote_in_pages(summary: list[str], earlier: list[str], pages: tuple[Path, ...] = QUOTING_PAGES) -> None:
-    """Fill every page's blocks with a table's header and its rows of the block's envs (or algorithms)."""
-    tables = {"benchmark": (SUMMARY_HEADER, summary, 1), "benchmark-earlier": (EARLIER_HEADER, earlier, 0)}
+def quote_in_pages(
+    summary: list[str], earlier: list[str], entries: dict[str, Table], pages: tuple[Path, ...] = QUOTING_PAGES
+) -> None:
+    """Fill every page's blocks with a table's header and its rows of the block's envs (algorithms, first cells)."""
+    by_column = {"benchmark": (SUMMARY_HEADER, summary, 1), "benchmark-earlier": (EARLIER_HEADER, earlier, 0)}
     for page in pages:
 
-        def block(match: re.Match[str]) -> str:
-            header, rows, column = tables[match.group(2)]
-            chosen = [row for row in rows if cells(row)[column] in match.group(3).split()]
+        def block(match: re.Match[str], page: Path = page) -> str:
+            if match.group(2) == "benchmark-entries":
+                name, *firsts = [part.strip() for part in match.group(3).split(";")]
+                header, rows = entries[name].header, entries[name].rows
+                chosen = [row for row in rows if not firsts or cells(row)[0] in firsts]
+                # A first cell no row has would leave the page short of a row without a word
+                missing = set(firsts) - {cells(row)[0] for row in chosen}
+                if missing:
+                    raise ValueError(f"{page.name}: the benchmark's table {name!r} has no row {sorted(missing)}")
+            else:
+                header, rows, column = by_column[match.group(2)]
+                chosen = [row for row in rows if cells(row)[column] in match.group(3).split()]
             return match.group(1) + "\n".join([header, *chosen]) + "\n" + match.group(5)
 
         page.write_text(BLOCK.sub(block, page.read_text()))
@@ -365,8 +379,53 @@ def picture_name(env_id: str) -> str:
     return f"benchmark_{env_id.split('-')[0].lower()}.png"
 
 
-def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], list[str]]:
-    """``docs/benchmark.md`` from the runs' files, and one learning-curve picture per env."""
+# The named run of benchmarks/throughput.py that the pages' speed figures come from
+SPEED_RUN = RESULTS / "throughput_1_0.jsonl"
+# Its contenders the table shows (the collection-only ceilings stay in the throughput report), and the
+# DFP each ensemble or option is compared with (the same network)
+SPEED_CONTENDERS = {
+    "DQN (zoo, [256, 256])": None,
+    "QR-DQN (zoo's DQN settings)": None,
+    "DFP (thesis network)": None,
+    "DFP (DQN-sized network)": None,
+    "DFP (shipped entry)": None,
+    "DFP, weight averaging": "DFP (thesis network)",
+    "EnsembleDFP (thesis network)": "DFP (thesis network)",
+    "EnsembleDFP (DQN-sized)": "DFP (DQN-sized network)",
+}
+
+
+def speed_table(run_file: Path = SPEED_RUN) -> Table:
+    """Each contender's speed in the named throughput run: the median over its rounds, their range, the medians' ratios."""
+    (run,) = read_results(run_file)
+    rounds, medians = run["steps_per_second"], run["medians"]
+    dqn = medians["DQN (zoo, [256, 256])"]
+    rows = []
+    for name, same_network in SPEED_CONTENDERS.items():
+        versus_dfp = f"{medians[name] / medians[same_network]:.2f}x" if same_network else "-"
+        rows.append(
+            f"| {name} | {medians[name]:.0f} ({min(rounds[name]):.0f}-{max(rounds[name]):.0f}) "
+            f"| {medians[name] / dqn:.2f}x | {versus_dfp} |"
+        )
+    run_manifest = run["manifest"]
+    return Table(
+        "speed",
+        "Training speed",
+        f"`benchmarks/throughput.py --steps {run_manifest['steps']} --repeats {run_manifest['repeats']}` "
+        f"(`{run_file.relative_to(REPOSITORY).as_posix()}`, commit {run_manifest['commit'][:7]}, "
+        f"{run_manifest['date'][:10]}): "
+        "MountainCar-v0 at matched settings (batch 128, 8 gradient steps per 16 env steps, one torch thread; the "
+        "shipped entry: DFP's MountainCar entry as it ships), the contenders alternating in one process, "
+        f"{run_manifest['repeats']} rounds each: env steps per second, the median over the rounds and their range, and "
+        "the ratios of the medians. Two benchmark runs shared the machine's 2 cores: the absolute speeds are "
+        "below an idle machine's, the ratios are the figures to read ([report](reports/throughput.md)).",
+        "| contender | env steps / s, median (range over rounds) | x DQN | x DFP, same network |\n|---|---|---|---|",
+        rows,
+    )
+
+
+def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], list[str], dict[str, Table]]:
+    """``docs/benchmark.md`` from the runs' files and the other entries' result files, and a learning-curve picture per env."""
     runs = read_runs(folder)
     grouped = groups(runs)
     dqn_means = {
@@ -378,6 +437,8 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
         summary_row(env_id, algo, budget, group, dqn_means.get(env_id)) for (env_id, algo, budget), group in grouped.items()
     ]
     earlier = earlier_mountain_car_rows()
+    entries = tables()
+    speed = speed_table()
     env_ids = [env_id for env_id in ENVS if any(run["env"] == env_id for run in runs)]
     curves = []
     for env_id in env_ids:
@@ -390,7 +451,8 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
             "# Benchmark",
             "",
             "Generated by `make benchmark` (`benchmarks/zoo_benchmark.py`) from the runs in",
-            "`docs/results/benchmark/` (each run's `result.json` holds its manifest); do not edit by hand.",
+            "`docs/results/benchmark/` (each run's `result.json` holds its manifest) and, for the other shipped",
+            "entries, from their result files; do not edit by hand.",
             "",
             "Each algorithm trains through the RL Zoo from its shipped entry (DFP and EnsembleDFP:",
             "`hyperparams/`; DQN and QR-DQN: the zoo's own), at its own budget and, where DFP's is smaller,",
@@ -420,6 +482,14 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
             EARLIER_HEADER,
             *earlier,
             "",
+            *section(entries),
+            f"## {speed.title}",
+            "",
+            *wrapped(speed.description),
+            "",
+            speed.header,
+            *speed.rows,
+            "",
             "## Learning curves",
             "",
             *curves,
@@ -432,7 +502,7 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
         ]
     )
     page.write_text(text)
-    return summary, earlier
+    return summary, earlier, {**entries, speed.name: speed}
 
 
 def main() -> None:
@@ -447,9 +517,9 @@ def main() -> None:
     parser.add_argument("--max-timesteps", type=int, default=None, help="cap every run (a smoke test of the script)")
     args = parser.parse_args()
     if args.command == "table":
-        summary, earlier = write_page(args.folder, args.page, args.pictures)
+        summary, earlier, entries = write_page(args.folder, args.page, args.pictures)
         if args.folder == RUNS:  # the shipped runs: the pages quote them
-            quote_in_pages(summary, earlier)
+            quote_in_pages(summary, earlier, entries)
         print(f"wrote {args.page}")
         return
     for env_id, algo, budget, seed in missing_runs(args.folder, args.env, args.algo, args.seeds):

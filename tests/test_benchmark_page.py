@@ -1,12 +1,17 @@
 """docs/benchmark.md: generated from the runs, one evaluation for all, and quoted unchanged by the pages."""
 
+import json
 import math
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 from typing import ClassVar
 
 import gymnasium as gym
 import numpy as np
+import other_entries
 import pytest
 import zoo_benchmark
 from stable_baselines3 import DQN
@@ -15,14 +20,20 @@ from stable_baselines3.common.env_util import make_vec_env
 REPOSITORY = Path(__file__).parent.parent
 PAGE = REPOSITORY / "docs" / "benchmark.md"
 QUOTING = [REPOSITORY / "README.md", REPOSITORY / "docs" / "dfp.md", REPOSITORY / "docs" / "ensemble_dfp.md"]
-BLOCK = re.compile(r"<!-- (benchmark|benchmark-earlier): [^>]*? -->\n(.*?)<!-- /benchmark -->", re.S)
+BLOCK = re.compile(r"<!-- (benchmark|benchmark-earlier|benchmark-entries): ([^>]*?) -->\n(.*?)<!-- /benchmark -->", re.S)
+# The other entries' tables each page quotes
+ENTRIES_QUOTED = {
+    "README.md": {"summary"},
+    "dfp.md": {"small", "medium", "large", "health", "defend-the-center", "speed"},
+    "ensemble_dfp.md": {"large", "medium", "speed"},
+}
 
 
 def misquoted(page_text: str, benchmark_text: str) -> list[str]:
     """The table lines of a page's benchmark blocks that are not lines of the benchmark page, and empty blocks."""
     lines = set(benchmark_text.splitlines())
     wrong = []
-    for _, block in BLOCK.findall(page_text):
+    for _, _, block in BLOCK.findall(page_text):
         rows = block.splitlines()
         wrong += [row for row in rows if row not in lines]
         if len(rows) < 3:
@@ -37,11 +48,68 @@ def test_the_pages_quote_the_benchmark_unchanged(page):
     assert misquoted(text, PAGE.read_text()) == []
 
 
+def edited(row):
+    """The row with its first digit changed."""
+    return re.sub(r"\d", lambda digit: str((int(digit.group()) + 1) % 10), row, count=1)
+
+
 def test_an_edited_number_in_a_quoted_row_is_caught():
     readme = QUOTING[0].read_text()
-    first_row = BLOCK.search(readme).group(2).splitlines()[2]
-    edited = re.sub(r"\d", lambda digit: str((int(digit.group()) + 1) % 10), first_row, count=1)
-    assert misquoted(readme.replace(first_row, edited), PAGE.read_text()) == [edited]
+    first_row = BLOCK.search(readme).group(3).splitlines()[2]
+    assert misquoted(readme.replace(first_row, edited(first_row)), PAGE.read_text()) == [edited(first_row)]
+
+
+def entries_blocks(page_text):
+    """The page's blocks of the other entries' tables: (table name, the first cells it names, its lines)."""
+    blocks = []
+    for kind, arguments, block in BLOCK.findall(page_text):
+        if kind == "benchmark-entries":
+            name, *firsts = [part.strip() for part in arguments.split(";")]
+            blocks.append((name, firsts, block.splitlines()))
+    return blocks
+
+
+@pytest.mark.parametrize("page", QUOTING, ids=lambda path: path.name)
+def test_the_pages_quote_the_other_entries_tables_as_their_blocks_name_them(page):
+    blocks = entries_blocks(page.read_text())
+    assert {name for name, _, _ in blocks} == ENTRIES_QUOTED[page.name]
+    tables = {**other_entries.tables(), "speed": zoo_benchmark.speed_table()}
+    for name, firsts, lines in blocks:
+        chosen = [row for row in tables[name].rows if not firsts or zoo_benchmark.cells(row)[0] in firsts]
+        assert lines == [*tables[name].header.splitlines(), *chosen]
+        # Every row the block names is there (a misspelt name would quote one row less)
+        assert not firsts or sorted(zoo_benchmark.cells(row)[0] for row in chosen) == sorted(firsts)
+
+
+@pytest.mark.parametrize("page", QUOTING, ids=lambda path: path.name)
+def test_an_edited_number_in_an_other_entries_block_is_caught(page):
+    text = page.read_text()
+    _, _, lines = entries_blocks(text)[0]
+    first_row = lines[2]
+    assert misquoted(text.replace(first_row, edited(first_row)), PAGE.read_text()) == [edited(first_row)]
+
+
+def test_the_other_entries_section_is_what_their_result_files_give():
+    # (apart from the runs in docs/results/benchmark/, which the page's other sections read)
+    assert "\n".join(other_entries.section(other_entries.tables())) in PAGE.read_text()
+
+
+def test_the_other_entries_figures_are_the_files_means_with_the_sample_sd():
+    tables = other_entries.tables()
+    d1 = [json.loads(line) for line in (other_entries.RESULTS / "vizdoom_health_60k.jsonl").read_text().splitlines()]
+    healths = [line["mean_health"] for line in d1 if line["algo"] == "dfp"]
+    (dfp_d1,) = [row for row in tables["health"].rows if row.startswith("| D1, 60k steps | DFP |")]
+    assert zoo_benchmark.cells(dfp_d1)[4].startswith(f"{np.mean(healths):.1f} ± {np.std(healths, ddof=1):.1f} ")
+    medium = (other_entries.RESULTS / "goal_following_weight_averaging.jsonl").read_text().splitlines()
+    green = [json.loads(line)["test_goals"]["[1.0, 0.0]"][0] for line in medium]
+    dfp_medium = zoo_benchmark.cells(tables["medium"].rows[0])
+    assert dfp_medium[0] == "DFP, seeds 0-14" and dfp_medium[2] == f"{np.mean(green):.2f} ± {np.std(green, ddof=1):.2f}"
+
+
+def test_seeds_are_listed_as_ranges_and_roles():
+    assert other_entries.seed_list([14, 0, 1, 2, 3, 4, 7, 8, 10, 11, 12, 13]) == "0-4, 7, 8, 10-14"
+    assert other_entries.role([0, 1, 2, 3, 4], tuning={0, 1, 2}) == "tuning 0-2; fresh 3, 4"
+    assert other_entries.role([5, 6], tuning={0}) == "fresh"
 
 
 def test_the_readmes_expectation_quotes_the_benchmark():
@@ -137,3 +205,31 @@ def test_train_writes_a_run_with_its_manifest_and_skips_it_the_second_time(tmp_p
     assert len(result["curve"]["means"]) == zoo_benchmark.CURVE_POINTS and result["manifest"]["seeds"] == [7]
     assert result["manifest"]["zoo_entry"]["learning_rate"] == pytest.approx(2.3e-3)  # the zoo's own DQN entry
     assert zoo_benchmark.missing_runs(tmp_path, ["CartPole-v1"], ["dqn", "dfp"], [7]) == [("CartPole-v1", "dfp", 50_000, 7)]
+
+
+def test_the_speed_figures_are_the_named_runs_medians_over_its_rounds_with_their_range():
+    (run,) = [json.loads(line) for line in zoo_benchmark.SPEED_RUN.read_text().splitlines()]
+    rounds = run["steps_per_second"]
+    dqn = np.median(rounds["DQN (zoo, [256, 256])"])
+    table = zoo_benchmark.speed_table()
+    assert len(table.rows) == len(zoo_benchmark.SPEED_CONTENDERS)
+    for row in table.rows:
+        name, speed, versus_dqn, _ = zoo_benchmark.cells(row)
+        assert speed == f"{np.median(rounds[name]):.0f} ({min(rounds[name]):.0f}-{max(rounds[name]):.0f})"
+        assert versus_dqn == f"{np.median(rounds[name]) / dqn:.2f}x"
+    assert f"--repeats {len(rounds['DQN (zoo, [256, 256])'])}" in table.description
+
+
+def test_the_cartpole_diagnostic_replays_the_benchmarks_final_episodes(tmp_path):
+    zoo_benchmark.train("CartPole-v1", "dfp", 50_000, 7, tmp_path, 300)
+    run_folder = zoo_benchmark.run_path(tmp_path, "CartPole-v1", "dfp", 50_000, 7)
+    script = REPOSITORY / "docs" / "reports" / "diagnostics" / "cartpole_episode_ends.py"
+    environment = {**os.environ, "PYTHONPATH": str(REPOSITORY / "benchmarks")}
+    command = [sys.executable, str(script), str(run_folder), "--episodes", "3", "--out", "ends.jsonl"]
+    subprocess.run(command, cwd=tmp_path, env=environment, check=True, capture_output=True, timeout=300)
+    (line,) = [json.loads(text) for text in (tmp_path / "ends.jsonl").read_text().splitlines()]
+    final = json.loads((run_folder / "result.json").read_text())["final"]
+    # The same starts as the final evaluation, so the same episodes
+    assert [end["length"] for end in line["episodes"]] == final["lengths"][:3]
+    ended_at_the_edge = sum(abs(end["cart_position"]) > 2.0 for end in line["episodes"] if end["length"] < 500)
+    assert line["short_with_the_cart_beyond_2"] == ended_at_the_edge and line["manifest"]["seeds"] == [7]

@@ -1,0 +1,46 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 256
+  - - buffer_size
+    - 50000
+  - - env_wrapper
+    - - gymnasium.wrappers.RepeatAction:
+          num_repeats: 4
+      - sb3_dfp.envs.MountainCarEnergyMeasurements:
+          goal:
+          - 0.0
+          - 0.0
+          - 1.0
+          - 4.0
+  - - exploration_final_eps
+    - 0.086
+  - - exploration_fraction
+    - 0.1505
+  - - gradient_steps
+    - 16
+  - - learning_rate
+    - 0.0001
+  - - learning_starts
+    - 250
+  - - lr_decay_fraction
+    - 0.25
+  - - measurement_input_scales
+    - - 0.5
+      - 0.05
+      - 0.0005
+      - 10.0
+  - - measurement_scales
+    - - 0.5
+      - 0.05
+      - 0.0005
+      - 10.0
+  - - n_timesteps
+    - 20000.0
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - dict(measurement_arch=[128, 128], goal_arch=[128, 128], stream_arch=[1024])
+  - - temporal_coefficients
+    - uniform
+  - - train_freq
+    - 16
