@@ -21,6 +21,8 @@ nb_execution_mode = "off"
 exclude_patterns = ["_build", "results/*.md", "examples/.ipynb_checkpoints"]
 # The algorithm pages link the raw results (JSON lines, npz) next to them
 myst_url_schemes = ["http", "https"]
+# The pages link the benchmark's sections by their headings' slugs (as GitHub renders them)
+myst_heading_anchors = 3
 html_theme = "sphinx_rtd_theme"
 html_title = f"sb3-dfp {release}"
 autodoc_member_order = "bysource"
