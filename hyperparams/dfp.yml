@@ -35,14 +35,16 @@ MountainCar-v0:
   # (no perception_arch: the measurements are the only input)
   policy_kwargs: "dict(measurement_arch=[128, 128], goal_arch=[128, 128], stream_arch=[1024])"
 
-# The cumulative reward is the one measurement (goal [1]); read at / 10 as before the separate
-# input scales (greedy return over 3 seeds: 500, 500, 307 against 307, 500, 276 at / 100)
+# [distance of the cart to the track's edge, return], goal [1, 1]: with the return alone the cart
+# drifted to an end of the track over more steps than the offsets see, and the pole fell there.
+# Chosen on seeds 0-2 by a rule written before the runs (final greedy return 493.9 against 433.2,
+# docs/reports/benchmark_standard_envs.md); 1 m nearer the centre weighs as 10 steps of balance
 CartPole-v1:
   n_timesteps: !!float 5e4
   policy: 'MlpPolicy'
-  env_wrapper: sb3_dfp.MeasurementWrapper
-  measurement_scales: [10.0]
-  measurement_input_scales: [10.0]
+  env_wrapper: sb3_dfp.envs.CartPoleMeasurements
+  measurement_scales: [1.0, 10.0]
+  measurement_input_scales: [1.0, 10.0]
   learning_rate: !!float 1e-3
   exploration_fraction: 0.2
   exploration_final_eps: 0.05

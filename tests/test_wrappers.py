@@ -151,11 +151,11 @@ def test_make_dfp_env_gives_an_env_its_measurements():
     assert isinstance(mountain_car, MountainCarEnergyMeasurements)
     assert mountain_car.observation_space["measurements"].shape == (4,)
     # Another env: its cumulative reward
-    cart_pole = make_dfp_env("CartPole-v1", max_episode_steps=20)
-    assert type(cart_pole) is MeasurementWrapper and cart_pole.observation_space["measurements"].shape == (1,)
-    obs, _ = cart_pole.reset(seed=0)
-    obs, *_ = cart_pole.step(0)
-    np.testing.assert_array_equal(obs["measurements"], [1.0])
+    pendulum = make_dfp_env("Pendulum-v1", max_episode_steps=20)
+    assert type(pendulum) is MeasurementWrapper and pendulum.observation_space["measurements"].shape == (1,)
+    obs, _ = pendulum.reset(seed=0)
+    obs, reward, *_ = pendulum.step(np.zeros(1, dtype=np.float32))
+    np.testing.assert_allclose(obs["measurements"], [reward], rtol=1e-6)
     # An env that already speaks DFP is kept as it is, with its own arguments
     minigrid = make_dfp_env("MiniGridDFP-Medium-v0", goal=(1.0, -1.0))
     assert type(minigrid) is type(gym.make("MiniGridDFP-Medium-v0"))

@@ -46,7 +46,7 @@ def test_train_then_enjoy_with_the_default_hyperparameters(tmp_path):
     assert list((tmp_path / "videos").glob("*.mp4"))
 
 
-@pytest.mark.parametrize(("env_id", "n_measurements"), [("Acrobot-v1", 3), ("LunarLander-v3", 1)])
+@pytest.mark.parametrize(("env_id", "n_measurements"), [("Acrobot-v1", 3), ("CartPole-v1", 2), ("LunarLander-v3", 1)])
 def test_the_standard_envs_entries_train_through_the_zoo(tmp_path, env_id, n_measurements):
     output = zoo("train", "--algo", "dfp", "--env", env_id, "-n", "1100", *FAST_ZOO, folder=tmp_path)
     assert f"Loading hyperparameters from: {hyperparams_path('dfp')}" in output

@@ -7,6 +7,7 @@ from gymnasium import spaces
 from sb3_dfp.common.contract import MEASUREMENTS_KEY
 from sb3_dfp.common.wrappers import MeasurementWrapper
 from sb3_dfp.envs.acrobot import AcrobotMeasure, AcrobotMeasurements
+from sb3_dfp.envs.cartpole import CartPoleMeasure, CartPoleMeasurements
 from sb3_dfp.envs.mountain_car import MountainCarEnergyMeasurements, MountainCarMeasure, MountainCarMeasurements
 
 # String entry points: minigrid is only imported when a map is made. (The module's name avoids
@@ -37,13 +38,15 @@ def _mountain_car(env: gym.Env) -> gym.Env:
 MEASUREMENT_WRAPPERS: dict[str, Callable[[gym.Env], gym.Env]] = {
     "MountainCar-v0": _mountain_car,
     "Acrobot-v1": AcrobotMeasurements,
+    "CartPole-v1": CartPoleMeasurements,
 }
 
 
 def make_dfp_env(env_id: str, **kwargs: Any) -> gym.Env:
     """
     The env with its DFP measurements: as the shipped hyperparameter entry makes it (MountainCar-v0:
-    an action every 4 env steps, the energy measurements; Acrobot-v1: height, energy and return),
+    an action every 4 env steps, the energy measurements; Acrobot-v1: height, energy and return;
+    CartPole-v1: the cart's distance to the track's edge and the return),
     the cumulative reward for another env, or
     the env as it is when it already speaks DFP (``MiniGridDFP-*``, ``VizdoomDFP-*``).
 
@@ -59,6 +62,8 @@ def make_dfp_env(env_id: str, **kwargs: Any) -> gym.Env:
 __all__ = [
     "AcrobotMeasure",
     "AcrobotMeasurements",
+    "CartPoleMeasure",
+    "CartPoleMeasurements",
     "MountainCarEnergyMeasurements",
     "MountainCarMeasure",
     "MountainCarMeasurements",

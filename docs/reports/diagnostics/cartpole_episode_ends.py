@@ -3,12 +3,13 @@ Where the benchmark's CartPole-v1 episodes end: for each saved final model of a 
 ``benchmarks/zoo_benchmark.py`` (its zoo log folder), the greedy episodes from the benchmark's
 starts (episode i from ``reset(seed=10000 + i)``), and for each the length, the cart's position
 and the pole's angle at the end. An episode that ends short of 500 steps with the cart near the
-track's edge (|x| close to 2.4) drifted there, slowly, beyond what DFP's offsets see.
+track's edge (|x| close to 2.4) had drifted there.
 
 One JSON line per model::
 
     PYTHONPATH=benchmarks python docs/reports/diagnostics/cartpole_episode_ends.py \\
-        docs/results/benchmark/CartPole-v1/dfp_50000/seed_20[34] --out docs/reports/data/cartpole_episode_ends.jsonl
+        docs/results/cartpole_entry/return_only_fresh/CartPole-v1/dfp_50000/seed_20[34] \\
+        --out docs/reports/data/cartpole_episode_ends.jsonl
 """
 
 import argparse
@@ -22,6 +23,7 @@ from rl_zoo3 import ALGOS
 from zoo_benchmark import EVALUATION_SEED
 
 from sb3_dfp import MeasurementWrapper
+from sb3_dfp.envs import CartPoleMeasurements
 from sb3_dfp.zoo import register
 
 ENV_ID = "CartPole-v1"
@@ -31,10 +33,11 @@ def episode_ends(run_folder: Path, episodes: int) -> dict:
     """The greedy episodes of the run's final model: length, cart position and pole angle at the end."""
     (model_path,) = run_folder.glob(f"*/{ENV_ID}_*/{ENV_ID}.zip")
     algo = model_path.parts[-3]
+    model = ALGOS[algo].load(model_path)
     env = gym.make(ENV_ID)
-    if algo == "dfp":  # DFP's CartPole entry: the return as the one measurement
-        env = MeasurementWrapper(env)
-    model = ALGOS[algo].load(model_path, env=env)
+    if algo == "dfp":  # the entry's measurements: the return alone (before 1.0's entry), or the edge distance too
+        one_measurement = model.observation_space["measurements"].shape == (1,)
+        env = MeasurementWrapper(env) if one_measurement else CartPoleMeasurements(env)
     ends = []
     for episode in range(episodes):
         observation, _ = env.reset(seed=EVALUATION_SEED + episode)
