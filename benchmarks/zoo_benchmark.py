@@ -248,14 +248,14 @@ def summary_row(env_id: str, algo: str, budget: int, runs: list[dict[str, Any]],
 
 SUMMARY_HEADER = (
     "| algo | env | budget (env steps) | mean return | sd (episodes) | sd (seed means) | episodes | seeds solved "
-    "| median env steps to threshold | median training s to threshold | env steps / s, median (range) | seeds "
+    "| median env steps to a first evaluation at threshold | median training s to it | env steps / s, median (range) | seeds "
     "| mean return - DQN's (own budget) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
 RUN_HEADER = (
-    "| algo | env | budget | seed | role | final mean | sd (episodes) | env steps to threshold "
-    "| training s to threshold | training s | commit |\n|---|---|---|---|---|---|---|---|---|---|---|"
+    "| algo | env | budget | seed | role | final mean | sd (episodes) | env steps to a first evaluation at threshold "
+    "| training s to it | training s | commit |\n|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -414,11 +414,13 @@ def speed_table(run_file: Path = SPEED_RUN) -> Table:
         f"`benchmarks/throughput.py --steps {run_manifest['steps']} --repeats {run_manifest['repeats']}` "
         f"(`{run_file.relative_to(REPOSITORY).as_posix()}`, commit {run_manifest['commit'][:7]}, "
         f"{run_manifest['date'][:10]}): "
-        "MountainCar-v0 at matched settings (batch 128, 8 gradient steps per 16 env steps, one torch thread; the "
-        "shipped entry: DFP's MountainCar entry as it ships), the contenders alternating in one process, "
+        "MountainCar-v0 at matched settings (batch 128, 8 gradient steps per 16 env steps after 1,000 env steps of "
+        "warm-up, one torch thread), but for DFP's shipped entry, which runs its own (batch 256, an action every 4 "
+        "env steps, 4 gradient steps per 16 env steps); the contenders alternating in one process, "
         f"{run_manifest['repeats']} rounds each: env steps per second, the median over the rounds and their range, and "
-        "the ratios of the medians. Two benchmark runs shared the machine's 2 cores: the absolute speeds are "
-        "below an idle machine's, the ratios are the figures to read ([report](reports/throughput.md)).",
+        "the ratios of the medians (x DFP: against DFP with the row's network). Two benchmark runs shared the "
+        "machine's 2 cores: the absolute speeds are below an idle machine's, the ratios are the figures to read "
+        "([report](reports/throughput.md)).",
         "| contender | env steps / s, median (range over rounds) | x DQN | x DFP, same network |\n|---|---|---|---|",
         rows,
     )
