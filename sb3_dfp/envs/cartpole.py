@@ -6,35 +6,29 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from sb3_dfp.common.wrappers import Measure, MeasurementWrapper
+from sb3_dfp.common.wrappers import CumulativeReward, MeasurementWrapper
 
 # gymnasium's CartPoleEnv ends an episode once the cart is this far (m) from the centre
 _TRACK_HALF_LENGTH = 2.4
 
 
-class CartPoleMeasure(Measure):
+class CartPoleMeasure(CumulativeReward):
     """
     CartPole-v1's measurements, from its observation [x, x', theta, theta']:
 
     - ``edge_distance``: how far the cart is from the nearer end of the track (m), in [0, 2.4]. The
       return grows by one a step for every action until the pole is about to fall, so it cannot tell
-      the actions apart while the cart drifts towards an end, over more steps than DFP's offsets;
-      this measurement changes with that drift within the horizon;
+      the actions apart while the cart drifts towards an end (over some 200 steps in the
+      benchmark's runs); this measurement changes with that drift within the horizon;
     - ``return``: the episode's reward so far (+1 a step).
     """
 
     n_measurements = 2
     names = ("edge_distance", "return")
 
-    def __init__(self) -> None:
-        self.episode_return = 0.0
-
-    def reset(self) -> None:
-        self.episode_return = 0.0
-
     def __call__(self, observation: Any, reward: float, info: dict[str, Any]) -> np.ndarray:
-        self.episode_return += reward
-        return np.array([_TRACK_HALF_LENGTH - abs(float(observation[0])), self.episode_return], dtype=np.float32)
+        (episode_return,) = super().__call__(observation, reward, info)
+        return np.array([_TRACK_HALF_LENGTH - abs(float(observation[0])), episode_return], dtype=np.float32)
 
 
 class CartPoleMeasurements(MeasurementWrapper):
