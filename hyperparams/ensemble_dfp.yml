@@ -38,7 +38,7 @@ CartPole-v1:
   policy: 'MlpPolicy'
   env_wrapper: sb3_dfp.MeasurementWrapper
   measurement_scales: [10.0]
-  # as DFP's entry: the return read at / 10
+  # as DFP's first CartPole entry, before its edge distance: the return read at / 10
   measurement_input_scales: [10.0]
   learning_rate: !!float 1e-3
   exploration_fraction: 0.2
