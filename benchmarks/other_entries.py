@@ -466,12 +466,24 @@ def tables() -> dict[str, Table]:
     return {table.name: table for table in (summary, *(table for table, _ in sections))}
 
 
+def table_lines(table: Table, level: str = "###") -> list[str]:
+    """
+    A table's lines on the page: its title, its description, its header and rows.
+
+    :param level: the title's heading level
+    """
+    return [f"{level} {table.title}", "", *wrapped(table.description), "", table.header, *table.rows, ""]
+
+
 def section(entries: dict[str, Table]) -> list[str]:
     """The page's lines of the section: its introduction, then each table under its title and description."""
-    lines = ["## The other shipped entries", "", *wrapped(INTRO), ""]
-    for table in entries.values():
-        lines += [f"### {table.title}", "", *wrapped(table.description), "", table.header, *table.rows, ""]
-    return lines
+    return [
+        "## The other shipped entries",
+        "",
+        *wrapped(INTRO),
+        "",
+        *(line for table in entries.values() for line in table_lines(table)),
+    ]
 
 
 def wrapped(text: str) -> list[str]:

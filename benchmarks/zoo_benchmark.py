@@ -30,7 +30,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from benchmark_utils import REPOSITORY, load_entry, manifest, monitored_env_steps, read_results, resolved_hyperparameters
-from other_entries import Table, section, tables, wrapped
+from other_entries import Table, header, row, section, table_lines, tables
 from rl_zoo3.exp_manager import ExperimentManager
 from sample_efficiency import TimedEvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -403,10 +403,8 @@ def speed_table(run_file: Path = SPEED_RUN) -> Table:
     rows = []
     for name, same_network in SPEED_CONTENDERS.items():
         versus_dfp = f"{medians[name] / medians[same_network]:.2f}x" if same_network else "-"
-        rows.append(
-            f"| {name} | {medians[name]:.0f} ({min(rounds[name]):.0f}-{max(rounds[name]):.0f}) "
-            f"| {medians[name] / dqn:.2f}x | {versus_dfp} |"
-        )
+        speed = f"{medians[name]:.0f} ({min(rounds[name]):.0f}-{max(rounds[name]):.0f})"
+        rows.append(row(name, speed, f"{medians[name] / dqn:.2f}x", versus_dfp))
     run_manifest = run["manifest"]
     return Table(
         "speed",
@@ -421,7 +419,7 @@ def speed_table(run_file: Path = SPEED_RUN) -> Table:
         "the ratios of the medians (x DFP: against DFP with the row's network). Two benchmark runs shared the "
         "machine's 2 cores: the absolute speeds are below an idle machine's, the ratios are the figures to read "
         "([report](reports/throughput.md)).",
-        "| contender | env steps / s, median (range over rounds) | x DQN | x DFP, same network |\n|---|---|---|---|",
+        header("contender", "env steps / s, median (range over rounds)", "x DQN", "x DFP, same network"),
         rows,
     )
 
@@ -485,13 +483,7 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
             *earlier,
             "",
             *section(entries),
-            f"## {speed.title}",
-            "",
-            *wrapped(speed.description),
-            "",
-            speed.header,
-            *speed.rows,
-            "",
+            *table_lines(speed, level="##"),
             "## Learning curves",
             "",
             *curves,
