@@ -21,6 +21,7 @@ other shipped entries' section read from their own result files (``other_entries
 import argparse
 import json
 import math
+import os
 import re
 import time
 from pathlib import Path
@@ -30,18 +31,23 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from benchmark_utils import REPOSITORY, load_entry, manifest, monitored_env_steps, read_results, resolved_hyperparameters
-from other_entries import Table, header, row, section, table_lines, tables
+from other_entries import Table, header, row, section, seed_list, table_lines, tables
 from rl_zoo3.exp_manager import ExperimentManager
+from rl_zoo3.utils import get_wrapper_class
 from sample_efficiency import TimedEvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.utils import set_random_seed
 
+from sb3_dfp import MeasurementWrapper
 from sb3_dfp.zoo import register
 
 RUNS = REPOSITORY / "docs" / "results" / "benchmark"
 PAGE = REPOSITORY / "docs" / "benchmark.md"
 PICTURES = REPOSITORY / "docs" / "images"
 SEEDS = (200, 201, 202, 203, 204)  # fresh: no entry, ours or the zoo's, was chosen on them
+# Rows on other fresh seeds: DFP's CartPole entry was designed after replaying seeds 203 and 204's final
+# models of the entry before it (docs/reports/benchmark_standard_envs.md), so those seeds are not fresh for it
+ROW_SEEDS = {("CartPole-v1", "dfp"): (205, 206, 207, 208, 209)}
 EVALUATION_SEED = 10_000
 FINAL_EPISODES = 50
 CURVE_POINTS = 20
@@ -66,14 +72,27 @@ def action_repeat(entry: dict[str, Any]) -> int:
     return 1
 
 
+def dfp_measurements(env_id: str) -> str:
+    """What DFP's entry measures on the env and the goal it weighs them by, as the page names them."""
+    entry = load_entry("dfp", env_id)
+    env = get_wrapper_class(entry)(gym.make(env_id))
+    while not isinstance(env, MeasurementWrapper):
+        env = env.env
+    return f"{env_id} [{', '.join(env.measure.names)}], goal [{', '.join(f'{weight:g}' for weight in env.goal)}]"
+
+
 def own_budget(algo: str, env_id: str) -> int:
     """The entry's budget in env steps (its ``n_timesteps`` times its action repeat)."""
     entry = load_entry(algo, env_id)
     return int(entry["n_timesteps"]) * action_repeat(entry)
 
 
-def planned_runs(env_ids: list[str], algos: list[str], seeds: list[int]) -> list[tuple[str, str, int, int]]:
-    """(env, algo, budget in env steps, seed) of every run of the benchmark among ``env_ids`` and ``algos``."""
+def planned_runs(env_ids: list[str], algos: list[str], seeds: list[int] | None) -> list[tuple[str, str, int, int]]:
+    """
+    (env, algo, budget in env steps, seed) of every run of the benchmark among ``env_ids`` and ``algos``.
+
+    :param seeds: the seeds of every row (None: each row's fresh seeds)
+    """
     runs = []
     for env_id in env_ids:
         dfp_budget = own_budget("dfp", env_id)
@@ -83,7 +102,8 @@ def planned_runs(env_ids: list[str], algos: list[str], seeds: list[int]) -> list
             budgets = [own_budget(algo, env_id)]
             if algo in BASELINES and dfp_budget < budgets[0]:
                 budgets.append(dfp_budget)
-            runs += [(env_id, algo, budget, seed) for budget in budgets for seed in seeds]
+            row_seeds = ROW_SEEDS.get((env_id, algo), SEEDS) if seeds is None else seeds
+            runs += [(env_id, algo, budget, seed) for budget in budgets for seed in row_seeds]
     return runs
 
 
@@ -92,8 +112,10 @@ def run_path(folder: Path, env_id: str, algo: str, budget: int, seed: int) -> Pa
     return folder / env_id / f"{algo}_{budget}" / f"seed_{seed}"
 
 
-def missing_runs(folder: Path, env_ids: list[str], algos: list[str], seeds: list[int]) -> list[tuple[str, str, int, int]]:
-    """The planned runs whose result the folder does not hold yet."""
+def missing_runs(
+    folder: Path, env_ids: list[str], algos: list[str], seeds: list[int] | None
+) -> list[tuple[str, str, int, int]]:
+    """The planned runs whose result the folder does not hold yet (``seeds``: as for :func:`planned_runs`)."""
     planned = planned_runs(env_ids, algos, seeds)
     return [run for run in planned if not (run_path(folder, *run) / "result.json").exists()]
 
@@ -207,6 +229,13 @@ def seconds(value: float) -> str:
     return "never" if math.isinf(value) else f"{value:.0f}"
 
 
+def median_steps(firsts: list[float]) -> str:
+    """The median env steps to the threshold; a median of never says how many seeds did get there."""
+    median = float(np.median(firsts))
+    reached = sum(not math.isinf(first) for first in firsts)
+    return f"never ({reached} of {len(firsts)} got there)" if math.isinf(median) and reached else steps(median)
+
+
 def groups(runs: list[dict[str, Any]]) -> dict[tuple[str, str, int], list[dict[str, Any]]]:
     """The runs by (env, algo, budget), in the order read."""
     grouped: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
@@ -239,7 +268,7 @@ def summary_row(env_id: str, algo: str, budget: int, runs: list[dict[str, Any]],
     return (
         f"| {NAMES[algo]} | {env_id} | {budget / 1000:g}k ({own}) | {np.mean(returns):.1f} | {np.std(returns, ddof=1):.1f} "
         f"| {f'{np.std(seed_means, ddof=1):.1f}' if len(runs) > 1 else '-'} | {len(returns)} | {solved} of {len(runs)} "
-        f"| {steps(float(np.median([first[0] for first in firsts])))} "
+        f"| {median_steps([first[0] for first in firsts])} "
         f"| {seconds(float(np.median([first[1] for first in firsts])))} "
         f"| {np.median(rates):.0f} ({min(rates):.0f}-{max(rates):.0f}) | {len(runs)} {roles} "
         f"| {'-' if algo == 'dqn' and own == 'own' else against_dqn(algo, float(np.mean(returns)), dqn_mean)} |"
@@ -443,8 +472,8 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
     curves = []
     for env_id in env_ids:
         plot_curves(env_id, grouped, pictures / picture_name(env_id))
-        relative = Path("images") / picture_name(env_id) if pictures.parent == page.parent else pictures / picture_name(env_id)
-        curves.append(f"![{env_id}]({relative.as_posix()})")
+        relative = os.path.relpath(pictures / picture_name(env_id), page.parent)
+        curves.append(f"![{env_id}]({Path(relative).as_posix()})")
     thresholds = ", ".join(f"{env_id} {threshold(env_id):g}" for env_id in env_ids)
     text = "\n".join(
         [
@@ -454,20 +483,32 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
             "`docs/results/benchmark/` (each run's `result.json` holds its manifest) and, for the other shipped",
             "entries, from their result files; do not edit by hand.",
             "",
-            "Each algorithm trains through the RL Zoo from its shipped entry (DFP and EnsembleDFP:",
-            "`hyperparams/`; DQN and QR-DQN: the zoo's own), at its own budget and, where DFP's is smaller,",
-            f"at DFP's; on seeds {', '.join(map(str, sorted({run['seed'] for run in runs})))}, fresh for every entry "
-            "(none was chosen on them).",
-            f"Every final model: greedy, {FINAL_EPISODES} episodes a seed, episode i from `reset(seed={EVALUATION_SEED} + i)`",
-            "for every algorithm, the env's own return. Mean return: over all episodes of all seeds. sd: sample",
-            "sd (n - 1), over the episodes (the zoo's column) and over the seeds' means. A seed is solved when its",
-            f"final mean reaches the env's threshold ({thresholds}). The time to the threshold is the first",
-            f"of {CURVE_POINTS} evaluations along the training ({CURVE_EPISODES} greedy episodes each) at the threshold;",
-            "its median counts a seed that never got there as never (so a median of never: half the seeds or",
-            "more never did). Training seconds exclude the evaluations; runs went two at a time on a",
-            "2-core machine, one torch thread each, so the seconds share one machine state. The last column",
-            "is the target: DFP's mean return at least DQN's at DQN's own budget, with DFP's budget no larger",
-            "(the other rows: their difference to it).",
+            "- **Entries**: each algorithm trains through the RL Zoo from its shipped entry (DFP and EnsembleDFP:",
+            "  `hyperparams/`; DQN and QR-DQN: the zoo's own), unchanged.",
+            "- **Budgets**: each at its own (the entry's `n_timesteps` times its action repeat, in env steps) and,",
+            "  where DFP's is smaller, at DFP's. A run takes a few env steps more or fewer (SB3 ends on a whole",
+            "  rollout, a repeated action on an episode's end): each run's file has its count.",
+            f"- **Seeds**: {seed_list(SEEDS)}, fresh for every entry (none was chosen on them),",
+            *[
+                f"  except {NAMES[algo]} on {env_id}: {seed_list(seeds)} (its entry was designed after replaying seeds"
+                " 203 and 204 of the entry before it)."
+                for (env_id, algo), seeds in ROW_SEEDS.items()
+            ],
+            "- **What each learns from**: DQN and QR-DQN the reward; DFP the measurements its entry chooses",
+            f"  (`sb3_dfp.envs`): {'; '.join(dfp_measurements(env_id) for env_id in env_ids)}.",
+            f"- **Final evaluation, the same for all**: the final model, greedy, {FINAL_EPISODES} episodes a seed,",
+            f"  episode i from `reset(seed={EVALUATION_SEED} + i)`, the env's own return. Mean return: over all",
+            "  episodes of all seeds. sd: the sample sd (n - 1), over the episodes (the zoo's column) and over",
+            f"  the seeds' means. A seed is solved when its final mean reaches the threshold ({thresholds}).",
+            f"- **Time to the threshold**: the first of {CURVE_POINTS} evaluations along the training",
+            f"  ({CURVE_EPISODES} greedy episodes each) at the threshold. Its median counts a seed that never got",
+            "  there as never (a median of never: half the seeds or more never did; the cell says how many",
+            "  did); the two medians are taken apart (they can be different seeds').",
+            "- **Speed**: training seconds exclude the evaluations. The runs went two (at times three) at a time",
+            "  on a 2-core machine, one torch thread each, over several sessions, so their env steps per second",
+            "  compare rows roughly; the side-by-side speed is [Training speed](#training-speed).",
+            "- **Target** (the last column): DFP's mean return at least DQN's at DQN's own budget, with DFP's",
+            "  budget no larger (the other rows: their difference to it); each row's mean is over its own seeds.",
             "",
             SUMMARY_HEADER,
             *summary,
@@ -504,15 +545,19 @@ def main() -> None:
     parser.add_argument("command", choices=("train", "table"))
     parser.add_argument("--env", nargs="+", default=list(ENVS), choices=list(ENVS))
     parser.add_argument("--algo", nargs="+", default=list(NAMES), choices=list(NAMES))
-    parser.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
+    parser.add_argument("--seeds", type=int, nargs="+", default=None, help="(default: each row's fresh seeds)")
     parser.add_argument("--folder", type=Path, default=RUNS, help="the runs' folder")
-    parser.add_argument("--page", type=Path, default=PAGE)
-    parser.add_argument("--pictures", type=Path, default=PICTURES)
+    parser.add_argument("--page", type=Path, default=None, help="(default: docs/benchmark.md, or in --folder if given)")
+    parser.add_argument("--pictures", type=Path, default=None, help="(default: docs/images, or --folder if given)")
     parser.add_argument("--max-timesteps", type=int, default=None, help="cap every run (a smoke test of the script)")
     args = parser.parse_args()
+    # A folder of one's own gets its own page and pictures: the shipped ones are the shipped runs'
+    shipped = args.folder.resolve() == RUNS.resolve()
+    args.page = args.page or (PAGE if shipped else args.folder / "benchmark.md")
+    args.pictures = args.pictures or (PICTURES if shipped else args.folder)
     if args.command == "table":
         summary, earlier, entries = write_page(args.folder, args.page, args.pictures)
-        if args.folder == RUNS:  # the shipped runs: the pages quote them
+        if shipped:  # the pages quote them
             quote_in_pages(summary, earlier, entries)
         print(f"wrote {args.page}")
         return

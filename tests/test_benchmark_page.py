@@ -23,7 +23,7 @@ QUOTING = [REPOSITORY / "README.md", REPOSITORY / "docs" / "dfp.md", REPOSITORY 
 BLOCK = re.compile(r"<!-- (benchmark|benchmark-earlier|benchmark-entries): ([^>]*?) -->\n(.*?)<!-- /benchmark -->", re.S)
 # The other entries' tables each page quotes
 ENTRIES_QUOTED = {
-    "README.md": {"summary"},
+    "README.md": {"summary", "speed"},
     "dfp.md": {"small", "medium", "large", "health", "defend-the-center", "speed"},
     "ensemble_dfp.md": {"large", "medium", "speed"},
 }
@@ -124,12 +124,34 @@ def test_the_readmes_expectation_quotes_the_benchmark():
 def test_the_page_is_what_the_runs_give(tmp_path):
     page = tmp_path / "benchmark.md"
     zoo_benchmark.write_page(zoo_benchmark.RUNS, page, tmp_path / "images")
-    # The pictures' links are relative to the docs folder in the shipped page
-    generated = page.read_text().replace(f"{tmp_path / 'images'}/", "images/")
-    assert generated == PAGE.read_text()
+    # (the pictures' links are relative to the page)
+    assert page.read_text() == PAGE.read_text()
     assert sorted(path.name for path in (tmp_path / "images").iterdir()) == sorted(
         re.findall(r"\(images/(benchmark_[a-z0-9]+\.png)\)", PAGE.read_text())
     )
+
+
+def test_a_row_with_fresh_seeds_of_its_own_plans_them_and_the_rest_the_benchmarks():
+    planned = zoo_benchmark.planned_runs(["CartPole-v1"], ["dfp", "dqn"], None)
+    seeds = {algo: [seed for _, run_algo, _, seed in planned if run_algo == algo] for algo in ("dfp", "dqn")}
+    assert seeds == {"dfp": list(zoo_benchmark.ROW_SEEDS[("CartPole-v1", "dfp")]), "dqn": list(zoo_benchmark.SEEDS)}
+    assert not set(seeds["dfp"]) & set(seeds["dqn"])
+    # Seeds asked for are every row's
+    assert {seed for *_, seed in zoo_benchmark.planned_runs(["CartPole-v1"], ["dfp", "dqn"], [7])} == {7}
+
+
+def test_a_table_of_ones_own_runs_goes_in_their_folder_and_leaves_the_shipped_page(tmp_path, monkeypatch):
+    shipped = zoo_benchmark.run_path(zoo_benchmark.RUNS, "CartPole-v1", "dqn", 50_000, 200) / "result.json"
+    mine = zoo_benchmark.run_path(tmp_path, "CartPole-v1", "dqn", 50_000, 200)
+    mine.mkdir(parents=True)
+    (mine / "result.json").write_text(shipped.read_text())
+    before = PAGE.read_text()
+    monkeypatch.setattr(sys, "argv", ["zoo_benchmark.py", "table", "--folder", str(tmp_path)])
+    zoo_benchmark.main()
+    assert PAGE.read_text() == before
+    text = (tmp_path / "benchmark.md").read_text()
+    (picture,) = re.findall(r"!\[CartPole-v1\]\(([^)]+)\)", text)
+    assert (tmp_path / picture).exists() and "| DQN | CartPole-v1 | 50k (own) | 104.9 |" in text
 
 
 def fake_run(env_id, algo, seed, final_returns, curve_means, budget=50_000):
@@ -162,8 +184,10 @@ def test_a_summary_row_counts_seeds_solved_uses_the_sample_sd_and_counts_never_i
     # First at the threshold: 33.3k (seed 0), 16.7k (seed 1), never: the median is seed 0's
     assert cells[8] == "33.3k" and cells[9] == "20"
     assert zoo_benchmark.first_at_threshold(runs[2]) == (math.inf, math.inf)
-    # Two of three never: the median is never
+    # Two of three never: the median is never, and the cell says how many got there
     runs[1]["curve"]["means"] = [100.0] * 3
+    assert zoo_benchmark.cells(zoo_benchmark.summary_row("CartPole-v1", "dqn", 50_000, runs))[8] == "never (1 of 3 got there)"
+    runs[0]["curve"]["means"] = [100.0] * 3
     assert zoo_benchmark.cells(zoo_benchmark.summary_row("CartPole-v1", "dqn", 50_000, runs))[8] == "never"
     # The target's column: DQN at its own budget is the reference; a DFP row says whether it meets it
     assert cells[12] == "-"

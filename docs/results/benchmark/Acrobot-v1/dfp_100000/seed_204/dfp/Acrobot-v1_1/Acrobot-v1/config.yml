@@ -1,0 +1,37 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 128
+  - - buffer_size
+    - 100000
+  - - env_wrapper
+    - sb3_dfp.envs.AcrobotMeasurements
+  - - exploration_final_eps
+    - 0.05
+  - - exploration_fraction
+    - 0.1
+  - - gradient_steps
+    - 2
+  - - learning_rate
+    - 0.0002
+  - - learning_starts
+    - 1000
+  - - lr_decay_fraction
+    - 0.25
+  - - measurement_input_scales
+    - - 1.0
+      - 10.0
+      - 100.0
+  - - measurement_scales
+    - - 1.0
+      - 5.0
+      - 50.0
+  - - n_timesteps
+    - 100000.0
+  - - policy
+    - MlpPolicy
+  - - temporal_coefficients
+    - uniform
+  - - train_freq
+    - 4
+  - - weight_averaging_tau
+    - 0.001

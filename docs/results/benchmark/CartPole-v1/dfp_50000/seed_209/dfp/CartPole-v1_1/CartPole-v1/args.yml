@@ -1,0 +1,13 @@
+!!python/object/apply:collections.OrderedDict
+- - - algo
+    - dfp
+  - - env
+    - CartPole-v1
+  - - log_folder
+    - /work/main/docs/results/benchmark/CartPole-v1/dfp_50000/seed_209
+  - - n_timesteps
+    - 50000
+  - - num_threads
+    - 1
+  - - seed
+    - 209

@@ -1,0 +1,19 @@
+!!python/object/apply:collections.OrderedDict
+- - - env_wrapper
+    - sb3_dfp.envs.CartPoleMeasurements
+  - - exploration_final_eps
+    - 0.05
+  - - exploration_fraction
+    - 0.2
+  - - learning_rate
+    - 0.001
+  - - measurement_input_scales
+    - - 1.0
+      - 10.0
+  - - measurement_scales
+    - - 1.0
+      - 10.0
+  - - n_timesteps
+    - 50000.0
+  - - policy
+    - MlpPolicy
