@@ -63,6 +63,11 @@ BASELINES = ("dqn", "qrdqn")
 NAMES = {"dfp": "DFP", "ensemble_dfp": "EnsembleDFP", "dqn": "DQN", "qrdqn": "QR-DQN"}
 
 
+def fresh_seeds(env_id: str, algo: str) -> tuple[int, ...]:
+    """The row's fresh seeds: the benchmark's, or the row's own where its entry's choice saw those."""
+    return ROW_SEEDS.get((env_id, algo), SEEDS)
+
+
 def action_repeat(entry: dict[str, Any]) -> int:
     """Env steps per model timestep: the ``RepeatAction`` among the entry's ``env_wrapper`` (1 without one)."""
     wrappers = entry.get("env_wrapper") or []
@@ -102,7 +107,7 @@ def planned_runs(env_ids: list[str], algos: list[str], seeds: list[int] | None) 
             budgets = [own_budget(algo, env_id)]
             if algo in BASELINES and dfp_budget < budgets[0]:
                 budgets.append(dfp_budget)
-            row_seeds = ROW_SEEDS.get((env_id, algo), SEEDS) if seeds is None else seeds
+            row_seeds = fresh_seeds(env_id, algo) if seeds is None else seeds
             runs += [(env_id, algo, budget, seed) for budget in budgets for seed in row_seeds]
     return runs
 
@@ -174,7 +179,7 @@ def train(env_id: str, algo: str, budget: int, seed: int, folder: Path, max_time
         "algo": algo,
         "budget": budget,
         "seed": seed,
-        "role": "fresh",
+        "role": "fresh" if seed in fresh_seeds(env_id, algo) else "not one of the row's fresh seeds",
         "env_steps": env_steps,
         "model_timesteps": int(model.num_timesteps),
         "training_seconds": round(evaluation.training_seconds[-1] if evaluation.training_seconds else wall_clock, 3),
@@ -453,6 +458,20 @@ def speed_table(run_file: Path = SPEED_RUN) -> Table:
     )
 
 
+def not_yet_run(folder: Path) -> str:
+    """The planned runs the folder lacks, by row, so that a row's absence or few seeds says why."""
+    missing: dict[tuple[str, str, int], list[int]] = {}
+    for env_id, algo, budget, seed in missing_runs(folder, list(ENVS), list(NAMES), None):
+        missing.setdefault((env_id, algo, budget), []).append(seed)
+    if not missing:
+        return "Every planned run is in."
+    rows = [
+        f"{NAMES[algo]} on {env_id} at {budget / 1000:g}k (seeds {seed_list(seeds)})"
+        for (env_id, algo, budget), seeds in missing.items()
+    ]
+    return f"Not run yet (`make benchmark` trains them): {'; '.join(rows)}."
+
+
 def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], list[str], dict[str, Table]]:
     """``docs/benchmark.md`` from the runs' files and the other entries' result files, and a learning-curve picture per env."""
     runs = read_runs(folder)
@@ -512,6 +531,8 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
             "",
             SUMMARY_HEADER,
             *summary,
+            "",
+            not_yet_run(folder),
             "",
             "## MountainCar-v0: the entry's earlier runs",
             "",

@@ -140,6 +140,16 @@ def test_a_row_with_fresh_seeds_of_its_own_plans_them_and_the_rest_the_benchmark
     assert {seed for *_, seed in zoo_benchmark.planned_runs(["CartPole-v1"], ["dfp", "dqn"], [7])} == {7}
 
 
+def test_the_page_names_the_planned_runs_the_folder_lacks(tmp_path):
+    text = zoo_benchmark.not_yet_run(tmp_path)
+    assert "DFP on CartPole-v1 at 50k (seeds 205-209)" in text and "QR-DQN on MountainCar-v0 at 80k (seeds 200-204)" in text
+    for run in zoo_benchmark.planned_runs(list(zoo_benchmark.ENVS), list(zoo_benchmark.NAMES), None):
+        path = zoo_benchmark.run_path(tmp_path, *run)
+        path.mkdir(parents=True)
+        (path / "result.json").write_text("{}")
+    assert zoo_benchmark.not_yet_run(tmp_path) == "Every planned run is in."
+
+
 def test_a_table_of_ones_own_runs_goes_in_their_folder_and_leaves_the_shipped_page(tmp_path, monkeypatch):
     shipped = zoo_benchmark.run_path(zoo_benchmark.RUNS, "CartPole-v1", "dqn", 50_000, 200) / "result.json"
     mine = zoo_benchmark.run_path(tmp_path, "CartPole-v1", "dqn", 50_000, 200)
@@ -229,6 +239,8 @@ def test_train_writes_a_run_with_its_manifest_and_skips_it_the_second_time(tmp_p
     assert len(result["curve"]["means"]) == zoo_benchmark.CURVE_POINTS and result["manifest"]["seeds"] == [7]
     assert result["manifest"]["zoo_entry"]["learning_rate"] == pytest.approx(2.3e-3)  # the zoo's own DQN entry
     assert zoo_benchmark.missing_runs(tmp_path, ["CartPole-v1"], ["dqn", "dfp"], [7]) == [("CartPole-v1", "dfp", 50_000, 7)]
+    # Seed 7 is no fresh seed of the benchmark's: the file says so
+    assert result["role"] == "not one of the row's fresh seeds"
 
 
 def test_the_speed_figures_are_the_named_runs_medians_over_its_rounds_with_their_range():
