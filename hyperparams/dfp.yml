@@ -73,13 +73,17 @@ Acrobot-v1:
   temporal_coefficients: 'uniform'
   weight_averaging_tau: 0.001
 
-# A first entry (extra [box2d]), untuned: the cumulative reward is the one measurement (goal [1]); the
-# shaped reward moves within the horizon. Predicted in tens of reward points, read in hundreds; the
-# optimiser, buffer and exploration are the zoo's DQN entry's for this env
+# Extra [box2d]: the cumulative reward is the one measurement (goal [1]). An action every 4 env steps
+# (100k env steps), so that the 32-action offset sees a landing's crash; acting every env step, the
+# final policies crashed (docs/reports/benchmark_standard_envs.md). Predicted in tens of reward
+# points, read in hundreds; the optimiser, buffer and exploration are the zoo's DQN entry's (in actions)
 LunarLander-v3:
-  n_timesteps: !!float 1e5
+  n_timesteps: !!float 2.5e4
   policy: 'MlpPolicy'
-  env_wrapper: sb3_dfp.MeasurementWrapper
+  env_wrapper:
+    - gymnasium.wrappers.RepeatAction:
+        num_repeats: 4
+    - sb3_dfp.MeasurementWrapper
   measurement_scales: [10.0]
   measurement_input_scales: [100.0]
   learning_rate: !!float 6.3e-4

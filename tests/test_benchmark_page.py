@@ -140,6 +140,13 @@ def test_a_row_with_fresh_seeds_of_its_own_plans_them_and_the_rest_the_benchmark
     assert {seed for *_, seed in zoo_benchmark.planned_runs(["CartPole-v1"], ["dfp", "dqn"], [7])} == {7}
 
 
+def test_dfps_budget_in_env_steps_is_no_larger_than_dqns_on_every_env():
+    for env_id in zoo_benchmark.ENVS:
+        assert zoo_benchmark.own_budget("dfp", env_id) <= zoo_benchmark.own_budget("dqn", env_id), env_id
+    # (LunarLander's entry counts actions of 4 env steps: 25k of them are DQN's 100k env steps)
+    assert zoo_benchmark.action_repeat(zoo_benchmark.load_entry("dfp", "LunarLander-v3")) == 4
+
+
 def test_the_page_names_the_planned_runs_the_folder_lacks(tmp_path):
     text = zoo_benchmark.not_yet_run(tmp_path)
     assert "DFP on CartPole-v1 at 50k (seeds 205-209)" in text and "QR-DQN on MountainCar-v0 at 80k (seeds 200-204)" in text

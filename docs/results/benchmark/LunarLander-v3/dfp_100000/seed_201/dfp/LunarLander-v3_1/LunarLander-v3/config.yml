@@ -4,7 +4,9 @@
   - - buffer_size
     - 50000
   - - env_wrapper
-    - sb3_dfp.MeasurementWrapper
+    - - gymnasium.wrappers.RepeatAction:
+          num_repeats: 4
+      - sb3_dfp.MeasurementWrapper
   - - exploration_final_eps
     - 0.1
   - - exploration_fraction
@@ -18,7 +20,7 @@
   - - measurement_scales
     - - 10.0
   - - n_timesteps
-    - 100000.0
+    - 25000.0
   - - policy
     - MlpPolicy
   - - train_freq

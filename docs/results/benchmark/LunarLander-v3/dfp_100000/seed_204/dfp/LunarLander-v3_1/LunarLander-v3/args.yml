@@ -4,9 +4,9 @@
   - - env
     - LunarLander-v3
   - - log_folder
-    - /work/main/docs/results/benchmark/LunarLander-v3/dfp_100000/seed_204
+    - /work/main/docs/results/lunarlander_entry/action_repeat_4_fresh/LunarLander-v3/dfp_100000/seed_204
   - - n_timesteps
-    - 100000
+    - 25000
   - - num_threads
     - 1
   - - seed
