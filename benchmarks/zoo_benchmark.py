@@ -45,9 +45,12 @@ RUNS = REPOSITORY / "docs" / "results" / "benchmark"
 PAGE = REPOSITORY / "docs" / "benchmark.md"
 PICTURES = REPOSITORY / "docs" / "images"
 SEEDS = (200, 201, 202, 203, 204)  # fresh: no entry, ours or the zoo's, was chosen on them
-# Rows on other fresh seeds: DFP's CartPole entry was designed after replaying seeds 203 and 204's final
-# models of the entry before it (docs/reports/benchmark_standard_envs.md), so those seeds are not fresh for it
-ROW_SEEDS = {("CartPole-v1", "dfp"): (205, 206, 207, 208, 209)}
+# Rows on other fresh seeds, and why: an entry designed after looking at the runs of the entry before it
+# on the benchmark's seeds is not fresh on them (docs/reports/benchmark_standard_envs.md)
+ROW_SEEDS = {
+    ("CartPole-v1", "dfp"): ((205, 206, 207, 208, 209), "designed after replaying seeds 203 and 204's final models"),
+    ("LunarLander-v3", "dfp"): ((205, 206, 207, 208, 209), "designed after counting the crashes on seeds 200-204"),
+}
 EVALUATION_SEED = 10_000
 FINAL_EPISODES = 50
 CURVE_POINTS = 20
@@ -65,7 +68,12 @@ NAMES = {"dfp": "DFP", "ensemble_dfp": "EnsembleDFP", "dqn": "DQN", "qrdqn": "QR
 
 def fresh_seeds(env_id: str, algo: str) -> tuple[int, ...]:
     """The row's fresh seeds: the benchmark's, or the row's own where its entry's choice saw those."""
-    return ROW_SEEDS.get((env_id, algo), SEEDS)
+    return ROW_SEEDS[(env_id, algo)][0] if (env_id, algo) in ROW_SEEDS else SEEDS
+
+
+def seed_role(env_id: str, algo: str, seed: int) -> str:
+    """A run's role by the declaration above (the page reads it there: a row's seeds may be declared after its runs)."""
+    return "fresh" if seed in fresh_seeds(env_id, algo) else "not one of the row's fresh seeds"
 
 
 def action_repeat(entry: dict[str, Any]) -> int:
@@ -179,7 +187,7 @@ def train(env_id: str, algo: str, budget: int, seed: int, folder: Path, max_time
         "algo": algo,
         "budget": budget,
         "seed": seed,
-        "role": "fresh" if seed in fresh_seeds(env_id, algo) else "not one of the row's fresh seeds",
+        "role": seed_role(env_id, algo, seed),
         "env_steps": env_steps,
         "model_timesteps": int(model.num_timesteps),
         "training_seconds": round(evaluation.training_seconds[-1] if evaluation.training_seconds else wall_clock, 3),
@@ -269,7 +277,7 @@ def summary_row(env_id: str, algo: str, budget: int, runs: list[dict[str, Any]],
     firsts = [first_at_threshold(run) for run in runs]
     own = "own" if budget == own_budget(algo, env_id) else "DFP's"
     rates = [run["env_steps"] / run["training_seconds"] for run in runs]
-    roles = "+".join(sorted({run["role"] for run in runs}))
+    roles = "+".join(sorted({seed_role(run["env"], run["algo"], run["seed"]) for run in runs}))
     return (
         f"| {NAMES[algo]} | {env_id} | {budget / 1000:g}k ({own}) | {np.mean(returns):.1f} | {np.std(returns, ddof=1):.1f} "
         f"| {f'{np.std(seed_means, ddof=1):.1f}' if len(runs) > 1 else '-'} | {len(returns)} | {solved} of {len(runs)} "
@@ -298,10 +306,12 @@ def run_rows(runs: list[dict[str, Any]]) -> list[str]:
     rows = []
     for run in runs:
         first_steps, first_seconds = first_at_threshold(run)
+        uncommitted = run["manifest"].get("uncommitted_changes")  # a scratch tree's run: its diff's hash is in the manifest
+        role = seed_role(run["env"], run["algo"], run["seed"])
         rows.append(
-            f"| {NAMES[run['algo']]} | {run['env']} | {run['budget'] / 1000:g}k | {run['seed']} | {run['role']} "
+            f"| {NAMES[run['algo']]} | {run['env']} | {run['budget'] / 1000:g}k | {run['seed']} | {role} "
             f"| {run['final']['mean']:.1f} | {run['final']['sd']:.1f} | {steps(first_steps)} | {seconds(first_seconds)} "
-            f"| {run['training_seconds']:.0f} | {run['manifest']['commit'][:7]} |"
+            f"| {run['training_seconds']:.0f} | {run['manifest']['commit'][:7]}{' + diff' if uncommitted else ''} |"
         )
     return rows
 
@@ -466,7 +476,7 @@ def not_yet_run(folder: Path) -> str:
     if not missing:
         return "Every planned run is in."
     rows = [
-        f"{NAMES[algo]} on {env_id} at {budget / 1000:g}k (seeds {seed_list(seeds)})"
+        f"{NAMES[algo]} on {env_id} at {budget / 1000:g}k (seed{'s' if len(seeds) > 1 else ''} {seed_list(seeds)})"
         for (env_id, algo, budget), seeds in missing.items()
     ]
     return f"Not run yet (`make benchmark` trains them): {'; '.join(rows)}."
@@ -507,11 +517,12 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
             "- **Budgets**: each at its own (the entry's `n_timesteps` times its action repeat, in env steps) and,",
             "  where DFP's is smaller, at DFP's. A run takes a few env steps more or fewer (SB3 ends on a whole",
             "  rollout, a repeated action on an episode's end): each run's file has its count.",
-            f"- **Seeds**: {seed_list(SEEDS)}, fresh for every entry (none was chosen on them),",
+            f"- **Seeds**: {seed_list(SEEDS)}, fresh for every entry (none was chosen on them), except where an",
+            "  entry was designed after looking at the runs of the entry before it on them (its runs there are",
+            "  in the report):",
             *[
-                f"  except {NAMES[algo]} on {env_id}: {seed_list(seeds)} (its entry was designed after replaying seeds"
-                " 203 and 204 of the entry before it)."
-                for (env_id, algo), seeds in ROW_SEEDS.items()
+                f"  {NAMES[algo]} on {env_id}, {seed_list(seeds)} ({why})."
+                for (env_id, algo), (seeds, why) in ROW_SEEDS.items()
             ],
             "- **What each learns from**: DQN and QR-DQN the reward; DFP the measurements its entry chooses",
             f"  (`sb3_dfp.envs`): {'; '.join(dfp_measurements(env_id) for env_id in env_ids)}.",
@@ -551,6 +562,9 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
             *curves,
             "",
             "## Every run",
+            "",
+            "Commit: the one each run trained on; + diff: from a scratch tree with an uncommitted change (its hash",
+            "in the run's manifest, the change in the report that chose the entry).",
             "",
             RUN_HEADER,
             *run_rows(runs),

@@ -13,7 +13,7 @@ MountainCar-v0:
   policy: 'MlpPolicy'
   # [position, velocity, energy, return]; the goal weighs the return four times the energy (pure
   # energy pumping scores -120, so the energy's short-term gains must not decide): [0, 0, 1, 2]
-  # ended solved in 3 of 5 fresh seeds through the zoo, this goal in 5 of 5 (docs/dfp.md)
+  # ended solved in 3 of 5 fresh seeds through the zoo, this goal in 5 of 5 (docs/reports/mountain_car_entry.md)
   env_wrapper:
     - gymnasium.wrappers.RepeatAction:
         num_repeats: 4
@@ -74,8 +74,8 @@ Acrobot-v1:
   weight_averaging_tau: 0.001
 
 # Extra [box2d]: the cumulative reward is the one measurement (goal [1]). An action every 4 env steps
-# (100k env steps), so that the 32-action offset sees a landing's crash; acting every env step, the
-# final policies crashed (docs/reports/benchmark_standard_envs.md). Predicted in tens of reward
+# (100k env steps: the 32-action offset sees a landing's crash, and a quarter of the updates); acting
+# every env step, the final policies crashed (docs/reports/benchmark_standard_envs.md). Predicted in tens of reward
 # points, read in hundreds; the optimiser, buffer and exploration are the zoo's DQN entry's (in actions)
 LunarLander-v3:
   n_timesteps: !!float 2.5e4

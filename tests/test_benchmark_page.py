@@ -134,7 +134,7 @@ def test_the_page_is_what_the_runs_give(tmp_path):
 def test_a_row_with_fresh_seeds_of_its_own_plans_them_and_the_rest_the_benchmarks():
     planned = zoo_benchmark.planned_runs(["CartPole-v1"], ["dfp", "dqn"], None)
     seeds = {algo: [seed for _, run_algo, _, seed in planned if run_algo == algo] for algo in ("dfp", "dqn")}
-    assert seeds == {"dfp": list(zoo_benchmark.ROW_SEEDS[("CartPole-v1", "dfp")]), "dqn": list(zoo_benchmark.SEEDS)}
+    assert seeds == {"dfp": list(zoo_benchmark.ROW_SEEDS[("CartPole-v1", "dfp")][0]), "dqn": list(zoo_benchmark.SEEDS)}
     assert not set(seeds["dfp"]) & set(seeds["dqn"])
     # Seeds asked for are every row's
     assert {seed for *_, seed in zoo_benchmark.planned_runs(["CartPole-v1"], ["dfp", "dqn"], [7])} == {7}

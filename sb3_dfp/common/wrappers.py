@@ -55,7 +55,7 @@ class CumulativeReward(Measure):
     """The episode's return so far, as the only measurement."""
 
     n_measurements = 1
-    names = ("return",)
+    names: tuple[str, ...] = ("return",)
 
     def __init__(self) -> None:
         self.episode_return = 0.0

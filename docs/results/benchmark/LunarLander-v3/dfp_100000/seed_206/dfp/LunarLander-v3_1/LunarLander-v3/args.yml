@@ -1,0 +1,13 @@
+!!python/object/apply:collections.OrderedDict
+- - - algo
+    - dfp
+  - - env
+    - LunarLander-v3
+  - - log_folder
+    - /work/main/docs/results/benchmark/LunarLander-v3/dfp_100000/seed_206
+  - - n_timesteps
+    - 25000
+  - - num_threads
+    - 1
+  - - seed
+    - 206

@@ -1,0 +1,27 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 128
+  - - buffer_size
+    - 50000
+  - - env_wrapper
+    - - gymnasium.wrappers.RepeatAction:
+          num_repeats: 4
+      - sb3_dfp.MeasurementWrapper
+  - - exploration_final_eps
+    - 0.1
+  - - exploration_fraction
+    - 0.12
+  - - gradient_steps
+    - 4
+  - - learning_rate
+    - 0.00063
+  - - measurement_input_scales
+    - - 100.0
+  - - measurement_scales
+    - - 10.0
+  - - n_timesteps
+    - 25000.0
+  - - policy
+    - MlpPolicy
+  - - train_freq
+    - 4
