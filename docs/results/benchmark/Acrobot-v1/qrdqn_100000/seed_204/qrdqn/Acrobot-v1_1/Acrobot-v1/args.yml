@@ -1,0 +1,13 @@
+!!python/object/apply:collections.OrderedDict
+- - - algo
+    - qrdqn
+  - - env
+    - Acrobot-v1
+  - - log_folder
+    - /work/main/docs/results/benchmark/Acrobot-v1/qrdqn_100000/seed_204
+  - - n_timesteps
+    - 100000
+  - - num_threads
+    - 1
+  - - seed
+    - 204

@@ -1,0 +1,13 @@
+!!python/object/apply:collections.OrderedDict
+- - - algo
+    - qrdqn
+  - - env
+    - MountainCar-v0
+  - - log_folder
+    - /work/main/docs/results/benchmark/MountainCar-v0/qrdqn_80000/seed_204
+  - - n_timesteps
+    - 80000
+  - - num_threads
+    - 1
+  - - seed
+    - 204
