@@ -336,7 +336,8 @@ def large_map() -> tuple[Table, list[str]]:
         MAP_ENV_IDS["large"],
         f"asked for blue, seeds 1-5: seeds whose greedy policy gets >= {MIN_TEST_BLUE:g} blue per episode",
         f"{followed['dfp']} (its entry, 100k steps)",
-        f"{followed['ensemble']} (its entry, 200k steps; fresh seeds 6-8: {followed['ensemble, fresh seeds']})",
+        f"{followed['ensemble']} (its entry, 200k steps, its tuning seeds; "
+        f"fresh seeds 6-8: {followed['ensemble, fresh seeds']})",
         f"DFP with held random actions and event replay, 200k steps: {followed['held with replay, 200k']}",
     )
     return table, [summary]

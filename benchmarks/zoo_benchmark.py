@@ -88,9 +88,11 @@ def action_repeat(entry: dict[str, Any]) -> int:
 def dfp_measurements(env_id: str) -> str:
     """What DFP's entry measures on the env and the goal it weighs them by, as the page names them."""
     entry = load_entry("dfp", env_id)
-    env = get_wrapper_class(entry)(gym.make(env_id))
+    wrapped = get_wrapper_class(entry)(gym.make(env_id))
+    env = wrapped
     while not isinstance(env, MeasurementWrapper):
         env = env.env
+    wrapped.close()
     return f"{env_id} [{', '.join(env.measure.names)}], goal [{', '.join(f'{weight:g}' for weight in env.goal)}]"
 
 
@@ -368,9 +370,17 @@ def cells(row: str) -> list[str]:
 
 
 def quote_in_pages(
-    summary: list[str], earlier: list[str], entries: dict[str, Table], pages: tuple[Path, ...] = QUOTING_PAGES
+    summary: list[str],
+    earlier: list[str],
+    entries: dict[str, Table],
+    not_in_yet: str,
+    pages: tuple[Path, ...] = QUOTING_PAGES,
 ) -> None:
-    """Fill every page's blocks with a table's header and its rows of the block's envs (algorithms, first cells)."""
+    """
+    Fill every page's blocks with a table's header and its rows of the block's envs (algorithms, first cells).
+
+    :param not_in_yet: the page's line on the runs not in yet, which follows the results table wherever it is quoted
+    """
     by_column = {"benchmark": (SUMMARY_HEADER, summary, 1), "benchmark-earlier": (EARLIER_HEADER, earlier, 0)}
     for page in pages:
 
@@ -386,6 +396,8 @@ def quote_in_pages(
             else:
                 header, rows, column = by_column[match.group(2)]
                 chosen = [row for row in rows if cells(row)[column] in match.group(3).split()]
+                if match.group(2) == "benchmark":
+                    chosen += ["", not_in_yet]
             return match.group(1) + "\n".join([header, *chosen]) + "\n" + match.group(5)
 
         page.write_text(BLOCK.sub(block, page.read_text()))
@@ -482,7 +494,7 @@ def not_yet_run(folder: Path) -> str:
     return f"Not run yet (`make benchmark` trains them): {'; '.join(rows)}."
 
 
-def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], list[str], dict[str, Table]]:
+def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], list[str], dict[str, Table], str]:
     """``docs/benchmark.md`` from the runs' files and the other entries' result files, and a learning-curve picture per env."""
     runs = read_runs(folder)
     grouped = groups(runs)
@@ -504,6 +516,7 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
         relative = os.path.relpath(pictures / picture_name(env_id), page.parent)
         curves.append(f"![{env_id}]({Path(relative).as_posix()})")
     thresholds = ", ".join(f"{env_id} {threshold(env_id):g}" for env_id in env_ids)
+    not_in_yet = not_yet_run(folder)
     text = "\n".join(
         [
             "# Benchmark",
@@ -515,8 +528,9 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
             "- **Entries**: each algorithm trains through the RL Zoo from its shipped entry (DFP and EnsembleDFP:",
             "  `hyperparams/`; DQN and QR-DQN: the zoo's own), unchanged.",
             "- **Budgets**: each at its own (the entry's `n_timesteps` times its action repeat, in env steps) and,",
-            "  where DFP's is smaller, at DFP's. A run takes a few env steps more or fewer (SB3 ends on a whole",
-            "  rollout, a repeated action on an episode's end): each run's file has its count.",
+            "  where DFP's is smaller, at DFP's. A run's env steps differ a little from its budget (SB3 ends on a",
+            "  whole rollout; a repeated action is cut short by an episode's end: about 1% fewer with a repeat",
+            "  of 4): each run's file has its count.",
             f"- **Seeds**: {seed_list(SEEDS)}, fresh for every entry (none was chosen on them), except where an",
             "  entry was designed after looking at the runs of the entry before it on them (its runs there are",
             "  in the report):",
@@ -543,7 +557,7 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
             SUMMARY_HEADER,
             *summary,
             "",
-            not_yet_run(folder),
+            not_in_yet,
             "",
             "## MountainCar-v0: the entry's earlier runs",
             "",
@@ -564,7 +578,8 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
             "## Every run",
             "",
             "Commit: the one each run trained on; + diff: from a scratch tree with an uncommitted change (its hash",
-            "in the run's manifest, the change in the report that chose the entry).",
+            "in the run's manifest, the change in the report that chose the entry). Role: by the row's seeds declared",
+            "in `zoo_benchmark.py` (`ROW_SEEDS`); a result file's `role` field is what the script wrote when it ran.",
             "",
             RUN_HEADER,
             *run_rows(runs),
@@ -572,7 +587,7 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
         ]
     )
     page.write_text(text)
-    return summary, earlier, {**entries, speed.name: speed}
+    return summary, earlier, {**entries, speed.name: speed}, not_in_yet
 
 
 def main() -> None:
@@ -591,9 +606,9 @@ def main() -> None:
     args.page = args.page or (PAGE if shipped else args.folder / "benchmark.md")
     args.pictures = args.pictures or (PICTURES if shipped else args.folder)
     if args.command == "table":
-        summary, earlier, entries = write_page(args.folder, args.page, args.pictures)
+        summary, earlier, entries, not_in_yet = write_page(args.folder, args.page, args.pictures)
         if shipped:  # the pages quote them
-            quote_in_pages(summary, earlier, entries)
+            quote_in_pages(summary, earlier, entries, not_in_yet)
         print(f"wrote {args.page}")
         return
     for env_id, algo, budget, seed in missing_runs(args.folder, args.env, args.algo, args.seeds):

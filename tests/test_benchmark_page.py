@@ -48,6 +48,14 @@ def test_the_pages_quote_the_benchmark_unchanged(page):
     assert misquoted(text, PAGE.read_text()) == []
 
 
+@pytest.mark.parametrize("page", QUOTING[:2], ids=lambda path: path.name)
+def test_a_quoted_results_table_says_which_runs_are_not_in_yet(page):
+    blocks = [block for kind, _, block in BLOCK.findall(page.read_text()) if kind == "benchmark"]
+    assert blocks, f"{page.name} quotes no results table"
+    for block in blocks:
+        assert block.splitlines()[-2:] == ["", zoo_benchmark.not_yet_run(zoo_benchmark.RUNS)]
+
+
 def edited(row):
     """The row with its first digit changed."""
     return re.sub(r"\d", lambda digit: str((int(digit.group()) + 1) % 10), row, count=1)
