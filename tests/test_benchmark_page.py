@@ -120,11 +120,15 @@ def test_seeds_are_listed_as_ranges_and_roles():
     assert other_entries.role([5, 6], tuning={0}) == "fresh"
 
 
-def test_the_readmes_expectation_quotes_the_benchmark():
-    readme = QUOTING[0].read_text()
-    expectation = re.search(r"What to expect: (.*?)\n\n", readme, re.S).group(1)
-    numbers = re.findall(r"-?\d+\.\d+|\d+ of \d+", expectation)
-    assert numbers, "the expectation quotes no number"
+@pytest.mark.parametrize(
+    ("page", "paragraph"),
+    [(QUOTING[0], "What to expect: "), (QUOTING[0], "Against the best baseline"), (QUOTING[1], "Against the best baseline")],
+    ids=["README expectation", "README verdict", "dfp.md verdict"],
+)
+def test_the_pages_prose_quotes_the_benchmark(page, paragraph):
+    text = re.search(re.escape(paragraph) + r"(.*?)\n\n", page.read_text(), re.S).group(1)
+    numbers = re.findall(r"-?\d+\.\d+|\d+ of \d+", text)
+    assert numbers, "the paragraph quotes no number"
     benchmark = PAGE.read_text()
     assert [number for number in numbers if number not in benchmark] == []
 
