@@ -259,6 +259,68 @@ def groups(runs: list[dict[str, Any]]) -> dict[tuple[str, str, int], list[dict[s
     return grouped
 
 
+def mean_return(runs: list[dict[str, Any]]) -> float:
+    """A row's mean return: over all the episodes of all its seeds."""
+    return float(np.mean(np.concatenate([run["final"]["returns"] for run in runs])))
+
+
+def solved_seeds(env_id: str, runs: list[dict[str, Any]]) -> int:
+    """How many of a row's seeds end with a final mean at the threshold."""
+    return sum(run["final"]["mean"] >= threshold(env_id) for run in runs)
+
+
+def seeds_spread(runs: list[dict[str, Any]]) -> float:
+    """The sample sd of a row's seed means (nan for one seed)."""
+    return float(np.std([run["final"]["mean"] for run in runs], ddof=1)) if len(runs) > 1 else math.nan
+
+
+def against(env_id: str, dfp: list[dict[str, Any]], algo: str, baseline: list[dict[str, Any]]) -> str:
+    """DFP's row against a baseline's in words: level within the larger of the two seed-mean sds, else ahead or short."""
+    gap = mean_return(dfp) - mean_return(baseline)
+    spread = max(seeds_spread(dfp), seeds_spread(baseline))
+    planned = len(fresh_seeds(env_id, algo))
+    seeds = f"{solved_seeds(env_id, baseline)} of {len(baseline)} solved"
+    if len(baseline) < planned:
+        seeds += f", {len(baseline)} of its {planned} seeds in"
+    if math.isnan(spread):
+        words = f"{'above' if gap >= 0 else 'below'} ({gap:+.1f}; one seed, no spread to weigh it by)"
+    elif abs(gap) <= spread:
+        words = f"level ({gap:+.1f}, within {spread:.1f})"
+    else:
+        words = f"{'ahead' if gap > 0 else 'short'} ({gap:+.1f}, beyond {spread:.1f})"
+    return f"{NAMES[algo]} {mean_return(baseline):.1f} ({seeds}): {words}"
+
+
+def verdict(grouped: dict[tuple[str, str, int], list[dict[str, Any]]]) -> tuple[dict[str, str], str]:
+    """Per env, DFP against each baseline at the baseline's own budget; and the target's count (DFP at least DQN)."""
+    lines, met, short = {}, [], []
+    for env_id in ENVS:
+        dfp = grouped.get((env_id, "dfp", own_budget("dfp", env_id)))
+        baselines = [
+            (algo, grouped[key]) for algo in BASELINES if (key := (env_id, algo, own_budget(algo, env_id))) in grouped
+        ]
+        if dfp is None or not baselines:
+            continue
+        comparisons = "; ".join(against(env_id, dfp, algo, runs) for algo, runs in baselines)
+        solved = f"{solved_seeds(env_id, dfp)} of {len(dfp)} solved"
+        lines[env_id] = f"- **{env_id}**: DFP {mean_return(dfp):.1f} ({solved}) against {comparisons}."
+        dqn = dict(baselines).get("dqn")
+        if dqn is not None:
+            (met if mean_return(dfp) >= mean_return(dqn) else short).append(env_id)
+    target = "The target, DFP's mean return at least DQN's at DQN's own budget"
+    if not met + short:
+        return lines, f"{target}, has no DQN row to count by yet."
+    target += f" (the last column), is met on {len(met)} of {len(met) + len(short)} envs"
+    target += f", short on {', '.join(short)}." if short else "."
+    return lines, target
+
+
+VERDICT_RULE = (
+    "DFP against each baseline at the baseline's own budget, by one rule: a gap in mean return within the larger"
+    " of the two rows' sd of seed means counts as level, beyond it as ahead or short:"
+)
+
+
 def against_dqn(algo: str, mean: float, dqn_mean: float | None) -> str:
     """The mean return less DQN's at its own budget; for DFP, whether that meets the target (at least DQN's)."""
     if dqn_mean is None:
@@ -275,7 +337,7 @@ def summary_row(env_id: str, algo: str, budget: int, runs: list[dict[str, Any]],
     """
     returns = np.concatenate([run["final"]["returns"] for run in runs])
     seed_means = [run["final"]["mean"] for run in runs]
-    solved = sum(mean >= threshold(env_id) for mean in seed_means)
+    solved = solved_seeds(env_id, runs)
     firsts = [first_at_threshold(run) for run in runs]
     own = "own" if budget == own_budget(algo, env_id) else "DFP's"
     rates = [run["env_steps"] / run["training_seconds"] for run in runs]
@@ -374,13 +436,16 @@ def quote_in_pages(
     earlier: list[str],
     entries: dict[str, Table],
     not_in_yet: str,
+    verdict_lines: tuple[dict[str, str], str],
     pages: tuple[Path, ...] = QUOTING_PAGES,
 ) -> None:
     """
     Fill every page's blocks with a table's header and its rows of the block's envs (algorithms, first cells).
 
     :param not_in_yet: the page's line on the runs not in yet, which follows the results table wherever it is quoted
+    :param verdict_lines: the verdict's line of each env and the target's count, which follow that line
     """
+    by_env, target = verdict_lines
     by_column = {"benchmark": (SUMMARY_HEADER, summary, 1), "benchmark-earlier": (EARLIER_HEADER, earlier, 0)}
     for page in pages:
 
@@ -395,9 +460,19 @@ def quote_in_pages(
                     raise ValueError(f"{page.name}: the benchmark's table {name!r} has no row {sorted(missing)}")
             else:
                 header, rows, column = by_column[match.group(2)]
-                chosen = [row for row in rows if cells(row)[column] in match.group(3).split()]
+                envs = match.group(3).split()
+                chosen = [row for row in rows if cells(row)[column] in envs]
                 if match.group(2) == "benchmark":
-                    chosen += ["", not_in_yet]
+                    chosen += [
+                        "",
+                        not_in_yet,
+                        "",
+                        VERDICT_RULE,
+                        "",
+                        *[by_env[env] for env in envs if env in by_env],
+                        "",
+                        target,
+                    ]
             return match.group(1) + "\n".join([header, *chosen]) + "\n" + match.group(5)
 
         page.write_text(BLOCK.sub(block, page.read_text()))
@@ -494,12 +569,14 @@ def not_yet_run(folder: Path) -> str:
     return f"Not run yet (`make benchmark` trains them): {'; '.join(rows)}."
 
 
-def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], list[str], dict[str, Table], str]:
+def write_page(
+    folder: Path, page: Path, pictures: Path
+) -> tuple[list[str], list[str], dict[str, Table], str, tuple[dict[str, str], str]]:
     """``docs/benchmark.md`` from the runs' files and the other entries' result files, and a learning-curve picture per env."""
     runs = read_runs(folder)
     grouped = groups(runs)
     dqn_means = {
-        env_id: float(np.mean(np.concatenate([run["final"]["returns"] for run in group])))
+        env_id: mean_return(group)
         for (env_id, algo, budget), group in grouped.items()
         if algo == "dqn" and budget == own_budget("dqn", env_id)
     }
@@ -517,6 +594,7 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
         curves.append(f"![{env_id}]({Path(relative).as_posix()})")
     thresholds = ", ".join(f"{env_id} {threshold(env_id):g}" for env_id in env_ids)
     not_in_yet = not_yet_run(folder)
+    by_env, target = verdict(grouped)
     text = "\n".join(
         [
             "# Benchmark",
@@ -559,6 +637,12 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
             "",
             not_in_yet,
             "",
+            VERDICT_RULE,
+            "",
+            *by_env.values(),
+            "",
+            target,
+            "",
             "## MountainCar-v0: the entry's earlier runs",
             "",
             "The MountainCar entries through the README's main job on earlier seeds (read from their zoo log",
@@ -587,7 +671,7 @@ def write_page(folder: Path, page: Path, pictures: Path) -> tuple[list[str], lis
         ]
     )
     page.write_text(text)
-    return summary, earlier, {**entries, speed.name: speed}, not_in_yet
+    return summary, earlier, {**entries, speed.name: speed}, not_in_yet, (by_env, target)
 
 
 def main() -> None:
@@ -606,9 +690,9 @@ def main() -> None:
     args.page = args.page or (PAGE if shipped else args.folder / "benchmark.md")
     args.pictures = args.pictures or (PICTURES if shipped else args.folder)
     if args.command == "table":
-        summary, earlier, entries, not_in_yet = write_page(args.folder, args.page, args.pictures)
+        summary, earlier, entries, not_in_yet, verdict_lines = write_page(args.folder, args.page, args.pictures)
         if shipped:  # the pages quote them
-            quote_in_pages(summary, earlier, entries, not_in_yet)
+            quote_in_pages(summary, earlier, entries, not_in_yet, verdict_lines)
         print(f"wrote {args.page}")
         return
     for env_id, algo, budget, seed in missing_runs(args.folder, args.env, args.algo, args.seeds):

@@ -53,7 +53,13 @@ def test_a_quoted_results_table_says_which_runs_are_not_in_yet(page):
     blocks = [block for kind, _, block in BLOCK.findall(page.read_text()) if kind == "benchmark"]
     assert blocks, f"{page.name} quotes no results table"
     for block in blocks:
-        assert block.splitlines()[-2:] == ["", zoo_benchmark.not_yet_run(zoo_benchmark.RUNS)]
+        lines = block.splitlines()
+        after_rows = lines[lines.index("") :]
+        assert after_rows[:2] == ["", zoo_benchmark.not_yet_run(zoo_benchmark.RUNS)]
+        # then the verdict, which the page writes by its rule
+        assert after_rows[3] == zoo_benchmark.VERDICT_RULE and after_rows[-1].startswith(
+            "The target, DFP's mean return at least DQN's at DQN's own budget (the last column), is met on "
+        )
 
 
 def edited(row):
@@ -122,8 +128,8 @@ def test_seeds_are_listed_as_ranges_and_roles():
 
 @pytest.mark.parametrize(
     ("page", "paragraph"),
-    [(QUOTING[0], "What to expect: "), (QUOTING[0], "Against the best baseline"), (QUOTING[1], "Against the best baseline")],
-    ids=["README expectation", "README verdict", "dfp.md verdict"],
+    [(QUOTING[0], "What to expect: ")],
+    ids=["README expectation"],
 )
 def test_the_pages_prose_quotes_the_benchmark(page, paragraph):
     text = re.search(re.escape(paragraph) + r"(.*?)\n\n", page.read_text(), re.S).group(1)
@@ -224,6 +230,40 @@ def test_a_summary_row_counts_seeds_solved_uses_the_sample_sd_and_counts_never_i
         run["algo"] = "dfp"
     assert zoo_benchmark.cells(zoo_benchmark.summary_row("CartPole-v1", "dfp", 50_000, runs, 380.0))[12] == "short, -13.3"
     assert zoo_benchmark.cells(zoo_benchmark.summary_row("CartPole-v1", "dfp", 50_000, runs, 200.0))[12] == "met, +166.7"
+
+
+def test_the_verdict_weighs_every_gap_by_the_larger_seed_spread_and_says_which_rows_lack_seeds():
+    def row(algo, seed_means, budget=50_000):
+        return [fake_run("CartPole-v1", algo, i, [mean, mean], [mean], budget) for i, mean in enumerate(seed_means)]
+
+    # DFP 400 (seeds' sd 10); DQN 380 (sd 20): a gap of 20 within 20 is level
+    grouped = {
+        ("CartPole-v1", "dfp", 50_000): row("dfp", [390.0, 400.0, 410.0]),
+        ("CartPole-v1", "dqn", 50_000): row("dqn", [360.0, 380.0, 400.0]),
+    }
+    lines, target = zoo_benchmark.verdict(grouped)
+    assert lines["CartPole-v1"] == (
+        "- **CartPole-v1**: DFP 400.0 (0 of 3 solved) against DQN 380.0 (0 of 3 solved, 3 of its 5 seeds in): "
+        "level (+20.0, within 20.0)."
+    )
+    assert target.endswith("DQN's own budget (the last column), is met on 1 of 1 envs.")
+    # QR-DQN 479 with sd 1: beyond DFP's own sd of 10, so short, and the larger spread is DFP's
+    grouped[("CartPole-v1", "qrdqn", 50_000)] = row("qrdqn", [478.0, 479.0, 480.0, 478.0, 480.0])
+    assert zoo_benchmark.verdict(grouped)[0]["CartPole-v1"].endswith(
+        "; QR-DQN 479.0 (5 of 5 solved): short (-79.0, beyond 10.0)."
+    )
+    # A baseline at DFP's budget only is not the verdict's: it weighs the baselines at their own
+    del grouped[("CartPole-v1", "dqn", 50_000)]
+    grouped[("CartPole-v1", "dqn", 25_000)] = row("dqn", [100.0, 101.0], budget=25_000)
+    lines, target = zoo_benchmark.verdict(grouped)
+    assert "against QR-DQN" in lines["CartPole-v1"] and " DQN " not in lines["CartPole-v1"]
+    assert target.endswith("DQN's own budget, has no DQN row to count by yet.")
+    # One seed a row: no spread to call it level by
+    grouped = {("CartPole-v1", "dfp", 50_000): row("dfp", [400.0]), ("CartPole-v1", "dqn", 50_000): row("dqn", [300.0])}
+    lines, target = zoo_benchmark.verdict(grouped)
+    assert lines["CartPole-v1"].endswith("above (+100.0; one seed, no spread to weigh it by).") and target.endswith(
+        "1 of 1 envs."
+    )
 
 
 class ResetRecorder(gym.Wrapper):
