@@ -418,10 +418,18 @@ EARLIER_HEADER = (
     "| unsolved (final) |\n"
     "|---|---|---|---|---|---|---|"
 )
+
+
 # The pages that quote the tables: a block opened by "<!-- benchmark: ENV ... -->" (the results table's rows
 # of those envs), "<!-- benchmark-earlier: ALGO ... -->" (the earlier runs' rows of those algorithms,
 # by their names) or "<!-- benchmark-entries: TABLE[; ROW; ...] -->" (an other entries' table, or its rows
 # of those first cells) and closed by "<!-- /benchmark -->"
+def under_the_results(not_in_yet: str, verdict_lines: tuple[dict[str, str], str], env_ids: list[str]) -> list[str]:
+    """The lines under the results table wherever it stands: the runs not in yet, then the verdict on ``env_ids``."""
+    by_env, target = verdict_lines
+    return ["", not_in_yet, "", VERDICT_RULE, "", *[by_env[env_id] for env_id in env_ids if env_id in by_env], "", target]
+
+
 QUOTING_PAGES = (REPOSITORY / "README.md", REPOSITORY / "docs" / "dfp.md", REPOSITORY / "docs" / "ensemble_dfp.md")
 BLOCK = re.compile(r"(<!-- (benchmark|benchmark-earlier|benchmark-entries): ([^>]*?) -->\n)(.*?)(<!-- /benchmark -->)", re.S)
 
@@ -445,7 +453,6 @@ def quote_in_pages(
     :param not_in_yet: the page's line on the runs not in yet, which follows the results table wherever it is quoted
     :param verdict_lines: the verdict's line of each env and the target's count, which follow that line
     """
-    by_env, target = verdict_lines
     by_column = {"benchmark": (SUMMARY_HEADER, summary, 1), "benchmark-earlier": (EARLIER_HEADER, earlier, 0)}
     for page in pages:
 
@@ -463,16 +470,7 @@ def quote_in_pages(
                 envs = match.group(3).split()
                 chosen = [row for row in rows if cells(row)[column] in envs]
                 if match.group(2) == "benchmark":
-                    chosen += [
-                        "",
-                        not_in_yet,
-                        "",
-                        VERDICT_RULE,
-                        "",
-                        *[by_env[env] for env in envs if env in by_env],
-                        "",
-                        target,
-                    ]
+                    chosen += under_the_results(not_in_yet, verdict_lines, envs)
             return match.group(1) + "\n".join([header, *chosen]) + "\n" + match.group(5)
 
         page.write_text(BLOCK.sub(block, page.read_text()))
@@ -594,7 +592,7 @@ def write_page(
         curves.append(f"![{env_id}]({Path(relative).as_posix()})")
     thresholds = ", ".join(f"{env_id} {threshold(env_id):g}" for env_id in env_ids)
     not_in_yet = not_yet_run(folder)
-    by_env, target = verdict(grouped)
+    verdict_lines = verdict(grouped)
     text = "\n".join(
         [
             "# Benchmark",
@@ -634,14 +632,7 @@ def write_page(
             "",
             SUMMARY_HEADER,
             *summary,
-            "",
-            not_in_yet,
-            "",
-            VERDICT_RULE,
-            "",
-            *by_env.values(),
-            "",
-            target,
+            *under_the_results(not_in_yet, verdict_lines, list(ENVS)),
             "",
             "## MountainCar-v0: the entry's earlier runs",
             "",
@@ -671,7 +662,7 @@ def write_page(
         ]
     )
     page.write_text(text)
-    return summary, earlier, {**entries, speed.name: speed}, not_in_yet, (by_env, target)
+    return summary, earlier, {**entries, speed.name: speed}, not_in_yet, verdict_lines
 
 
 def main() -> None:
