@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch as th
 from conftest import corridor_env, random_observations, small_model
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_dfp import EnsembleDFP, most_uncertain_action
@@ -103,6 +104,29 @@ def test_episodes_after_the_uncertainty_exploration_end_act_for_their_goal(
     model = small_model(EnsembleDFP, goal_directed_probability=0.0, uncertainty_exploration_end=uncertainty_exploration_end)
     model.learn(600)  # the corridor's episodes end within 300 steps: one starts in the second half
     np.testing.assert_array_equal(model._goal_directed_envs, [goal_directed_at_the_end])
+
+
+class GoalDirectedAtStart(BaseCallback):
+    """Which envs' first episodes act for their goal when a learn call starts."""
+
+    def _on_training_start(self) -> None:
+        self.goal_directed = self.model._goal_directed_envs.copy()
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def test_the_episodes_a_learn_call_starts_explore_by_that_calls_progress(tmp_path):
+    # At the end of a call the progress is past the cut-off (0.5): its last episodes act for their goal;
+    # a new call's, and a loaded model's, start at the beginning of their own training, so they explore
+    model = small_model(EnsembleDFP, goal_directed_probability=0.0, uncertainty_exploration_end=0.5)
+    model.learn(600)
+    np.testing.assert_array_equal(model._goal_directed_envs, [True])
+    model.save(tmp_path / "model")
+    for learner in (model, EnsembleDFP.load(tmp_path / "model", env=corridor_env())):
+        at_start = GoalDirectedAtStart()
+        learner.learn(100, callback=at_start)
+        np.testing.assert_array_equal(at_start.goal_directed, [False])
 
 
 def test_inference_is_the_goal_argmax_of_the_members_mean():

@@ -61,6 +61,7 @@ BAD_HYPERPARAMETERS = [
     (dict(measurement_input_scales=[1.0, 0.0, 1.0]), "measurement_input_scales must be positive"),
     (dict(measurement_input_scales=[1.0, np.inf, 1.0]), "3 finite numbers"),
     (dict(exploration_final_eps=1.5), "exploration_final_eps"),
+    (dict(exploration_fraction=0.0), r"exploration_fraction must be in \(0, 1\]"),
     (dict(exploration_max_duration=0), "exploration_max_duration"),
     (dict(learning_rate=-1e-3), r"learning_rate must be in \[0.0"),
     (dict(event_replay_fraction=-0.1), "event_replay_fraction must be in"),
@@ -129,6 +130,8 @@ def test_bad_envs_are_clear_value_errors(model_class, make_model, message):
         ),
         (lambda: corridor_env(goal=(np.nan, 1.0, 0.0)), "goal must hold 3 finite numbers"),
         (lambda: corridor_env().set_goal([np.inf, 0.0, 0.0]), "goal must hold 3 finite numbers"),
+        (lambda: corridor_env(goal=(0.0, 0.0, 0.0)), "weighs no measurement"),
+        (lambda: corridor_env().set_goal([0, 0, 0]), "weighs no measurement"),
     ],
 )
 def test_bad_goals_are_clear_value_errors(make, message):

@@ -272,8 +272,13 @@ def test_a_replay_buffer_of_another_env_is_refused(tmp_path):
     collector.learn(100)
     collector.save_replay_buffer(tmp_path / "buffer")
     model = small_model(env=cart_pole_env(), seed=0)
+    own = model.replay_buffer
     with pytest.raises(ValueError, match="observation shapes"):
         model.load_replay_buffer(tmp_path / "buffer")
+    # The refused buffer is not kept: the model goes on with its own
+    assert model.replay_buffer is own
+    model.learn(60)
+    assert model.replay_buffer.size() == 60
 
 
 def test_a_replay_buffer_of_another_size_is_refused(tmp_path):

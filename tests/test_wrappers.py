@@ -3,11 +3,15 @@ The measurements and goals DFP reads: MeasurementWrapper, its measures (one stat
 import path), its given goals and goal spaces, set_goal, make_dfp_env.
 """
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
+import yaml
 from conftest import SMALL_NET, cart_pole_env, corridor_env, small_model
 from gymnasium import spaces
+from rl_zoo3.utils import get_wrapper_class
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -160,6 +164,28 @@ def test_make_dfp_env_gives_an_env_its_measurements():
     minigrid = make_dfp_env("MiniGridDFP-Medium-v0", goal=(1.0, -1.0))
     assert type(minigrid) is type(gym.make("MiniGridDFP-Medium-v0"))
     np.testing.assert_array_equal(minigrid.reset(seed=0)[0]["goal"], [1.0, -1.0])
+
+
+REPOSITORY = Path(__file__).parent.parent
+
+
+def wrapper_chain(env):
+    """Each wrapper of the env, outermost first, with what makes it differ from another of its class."""
+    chain = []
+    while isinstance(env, gym.Wrapper):
+        goal = getattr(env, "goal", None)
+        chain.append((type(env), getattr(env, "num_repeats", None), None if goal is None else list(goal)))
+        env = env.env
+    return chain
+
+
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "Acrobot-v1", "MountainCar-v0", "LunarLander-v3"])
+def test_make_dfp_env_wraps_a_standard_env_as_its_shipped_entry_does(env_id):
+    # A model the zoo trained, loaded beside make_dfp_env's env, must see the env it trained on
+    # (an action repeat changes no space, so a missing one would go unnoticed)
+    entry = yaml.safe_load((REPOSITORY / "hyperparams" / "dfp.yml").read_text())[env_id]
+    zoo_env = get_wrapper_class(entry)(gym.make(env_id))
+    assert wrapper_chain(make_dfp_env(env_id)) == wrapper_chain(zoo_env)
 
 
 def test_the_picture_env_of_mountain_car_is_its_entrys():

@@ -37,8 +37,14 @@ _WRAP_HINT = (
 
 
 def check_goal(goal: Any, n_measurements: int) -> np.ndarray:
-    """A goal: one finite weight per measurement, as float32."""
-    return as_finite_vector("The goal", goal, n_measurements, "one weight per measurement").astype(np.float32)
+    """A goal: one finite weight per measurement, not all zero, as float32."""
+    checked = as_finite_vector("The goal", goal, n_measurements, "one weight per measurement").astype(np.float32)
+    if not checked.any():
+        raise ValueError(
+            f"The goal {checked.tolist()} weighs no measurement: every action's objective would be 0 and the greedy "
+            "action always the first. Give at least one non-zero weight."
+        )
+    return checked
 
 
 def check_measurement_space(observation_space: spaces.Space) -> int:

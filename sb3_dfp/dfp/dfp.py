@@ -83,7 +83,7 @@ class DFP(OffPolicyAlgorithm):
     :param measurement_scales: Per-measurement scales the targets are divided by (default 1)
     :param measurement_input_scales: Per-measurement scales the measurement module divides its input by (default 100)
     :param min_horizon: Minimum number of remaining steps in its episode for a transition to be sampled
-    :param lr_decay_factor: Factor applied once to a float learning rate (1 for a constant one)
+    :param lr_decay_factor: Factor applied once to the learning rate or its schedule (1: no decay)
     :param lr_decay_fraction: Fraction of the training after which the learning rate decays
     :param exploration_fraction: fraction of entire training period over which the exploration rate is reduced
     :param exploration_initial_eps: initial value of random action probability
@@ -283,6 +283,12 @@ class DFP(OffPolicyAlgorithm):
         self.lr_decay_factor = as_float("lr_decay_factor", self.lr_decay_factor, low=0.0, high=1.0, low_open=True)
         for name in FRACTION_PARAMETERS:
             setattr(self, name, as_float(name, getattr(self, name), low=0.0, high=1.0))
+        if self.exploration_fraction == 0:
+            # (SB3's LinearSchedule divides by it)
+            raise ValueError(
+                "exploration_fraction must be in (0, 1], got 0: for a constant exploration rate give "
+                "exploration_initial_eps equal to exploration_final_eps."
+            )
         if self.replay_buffer_class is None:
             self.replay_buffer_class = EventReplayBuffer if self.event_replay_fraction > 0 else MultiHorizonReplayBuffer
         events = issubclass(self.replay_buffer_class, EventReplayBuffer)
@@ -397,6 +403,9 @@ class DFP(OffPolicyAlgorithm):
             # The envs were just reset, and nothing else steps them before the first step: a count that
             # moves more there comes from a wrapper above the counter that makes several calls a step
             self._start_counts()
+            # SB3 moves the progress after each step only: the episodes starting now read this call's
+            # (not the last call's end, or a loaded model's)
+            self._update_current_progress_remaining(self.num_timesteps, self._total_timesteps)
             self._on_episode_end(np.arange(self.n_envs))
         return result
 
@@ -412,8 +421,23 @@ class DFP(OffPolicyAlgorithm):
         :param path: Path to the pickled replay buffer.
         :param truncate_last_traj: End the episodes being collected when the buffer was saved
         """
+        kept = self.replay_buffer
         super().load_replay_buffer(path, truncate_last_traj)
         buffer = self.replay_buffer
+        try:
+            self._check_loaded_buffer(buffer)
+        except ValueError:
+            self.replay_buffer = kept  # (a refused buffer must not be the one the next learn fills)
+            raise
+        if isinstance(buffer, EventReplayBuffer):
+            buffer.event_replay_fraction = self.event_replay_fraction
+        mask_after_termination = self.replay_buffer_kwargs.get("mask_after_termination", False)
+        buffer.set_targets(self.network_values.future_steps, self.min_horizon, mask_after_termination)
+        if truncate_last_traj:
+            self.replay_buffer.truncate_last_trajectory()
+
+    def _check_loaded_buffer(self, buffer: Any) -> None:
+        """A loaded replay buffer holds what this model stores and feeds what it samples."""
         if not isinstance(buffer, MultiHorizonReplayBuffer):
             raise ValueError(f"DFP needs a MultiHorizonReplayBuffer, the file holds a {type(buffer).__name__}.")
         handles_timeouts = self.replay_buffer_kwargs.get("handle_timeout_termination", True)
@@ -427,18 +451,12 @@ class DFP(OffPolicyAlgorithm):
                 f"the model collects {expected}: load it into a model of the same env, as many envs and the same "
                 "buffer_size, or collect a new one."
             )
-        if isinstance(buffer, EventReplayBuffer):
-            buffer.event_replay_fraction = self.event_replay_fraction
-        elif self.event_replay_fraction > 0:
+        if self.event_replay_fraction > 0 and not isinstance(buffer, EventReplayBuffer):
             raise ValueError(
                 f"event_replay_fraction={self.event_replay_fraction} needs an EventReplayBuffer, which records the "
                 f"measurement changes of every row it stores, and the file holds a {type(buffer).__name__}: "
                 "collect a new one, or load it into a model with event_replay_fraction=0."
             )
-        mask_after_termination = self.replay_buffer_kwargs.get("mask_after_termination", False)
-        buffer.set_targets(self.network_values.future_steps, self.min_horizon, mask_after_termination)
-        if truncate_last_traj:
-            self.replay_buffer.truncate_last_trajectory()
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
         stored_first = StoreBeforeCallbacks(super()._init_callback(callback, progress_bar))
@@ -604,7 +622,8 @@ class DFP(OffPolicyAlgorithm):
         """
         The goal-weighted argmax of the acting weights' predictions, with the goal read from the
         observation (a dict with ``measurements`` and ``goal``); unless ``deterministic``, each env
-        takes a random action with probability ``exploration_rate`` (epsilon-greedy, as during ``learn``).
+        takes a random action with probability ``exploration_rate`` (epsilon-greedy; while collecting,
+        ``learn`` may explore otherwise: held random actions, EnsembleDFP's uncertainty, the trained weights).
         ``state`` and ``episode_start`` are unused (no recurrent policy).
         """
         actions, state = self.policy.predict(observation, state, episode_start, deterministic)

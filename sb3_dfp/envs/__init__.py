@@ -34,11 +34,17 @@ def _mountain_car(env: gym.Env) -> gym.Env:
     return MountainCarEnergyMeasurements(gym.wrappers.RepeatAction(env, 4), goal=[0.0, 0.0, 1.0, 4.0])
 
 
-# Envs with their own measurements (as the shipped entries make them); any other env uses its cumulative reward
+def _lunar_lander(env: gym.Env) -> gym.Env:
+    # As hyperparams/dfp.yml's LunarLander-v3 entry: an action every 4 env steps, the cumulative reward
+    return MeasurementWrapper(gym.wrappers.RepeatAction(env, 4))
+
+
+# The standard envs as the shipped entries wrap them; any other env uses its cumulative reward
 MEASUREMENT_WRAPPERS: dict[str, Callable[[gym.Env], gym.Env]] = {
     "MountainCar-v0": _mountain_car,
     "Acrobot-v1": AcrobotMeasurements,
     "CartPole-v1": CartPoleMeasurements,
+    "LunarLander-v3": _lunar_lander,
 }
 
 
@@ -46,7 +52,8 @@ def make_dfp_env(env_id: str, **kwargs: Any) -> gym.Env:
     """
     The env with its DFP measurements: as the shipped hyperparameter entry makes it (MountainCar-v0:
     an action every 4 env steps, the energy measurements; Acrobot-v1: height, energy and return;
-    CartPole-v1: the cart's distance to the track's edge and the return),
+    CartPole-v1: the cart's distance to the track's edge and the return; LunarLander-v3: an action
+    every 4 env steps, the return),
     the cumulative reward for another env, or
     the env as it is when it already speaks DFP (``MiniGridDFP-*``, ``VizdoomDFP-*``).
 

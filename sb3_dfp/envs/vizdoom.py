@@ -128,4 +128,4 @@ def _register_vizdoom() -> None:
     try:
         import vizdoom.gymnasium_wrapper  # noqa: F401 (registers the ViZDoom envs)
     except ImportError as error:
-        raise ImportError("ViZDoom is an optional extra: pip install 'sb3-dfp[vizdoom]'") from error
+        raise ImportError('ViZDoom is an optional extra: pip install -e ".[vizdoom]" in the sb3-dfp clone') from error
