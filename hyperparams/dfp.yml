@@ -96,7 +96,7 @@ LunarLander-v3:
 
 # The thesis' maps: measurements [green, blue] goals reached
 # As for the medium map: with the thesis' rate and coefficients 2 of 5 seeds settled on a 14-goal
-# path for good (docs/dfp.md)
+# path for good (docs/reports/minigrid_small.md)
 MiniGridDFP-Small-v0:
   n_timesteps: !!float 3e4
   policy: 'MlpPolicy'
@@ -139,7 +139,7 @@ MiniGridDFP-Large-v0:
 
 # The DFP paper's domain (extra [vizdoom]): health, scaled as in the paper.
 # Exploration and the learning-rate decay over the first 10k steps, then 50k more: 95.6, 91.35,
-# 93.2, 93.6, 91.6 health at the end on seeds 0-4 (docs/dfp.md), where the same schedules stretched
+# 93.2, 93.6, 91.6 health at the end on seeds 0-4 (docs/reports/vizdoom_health.md), where the same schedules stretched
 # over 200k (epsilon 1 -> 0.15 over 100k) gave 42.6, 67.2, 20.25 on seeds 0-2
 VizdoomDFP-HealthGathering-v1:
   n_timesteps: !!float 6e4

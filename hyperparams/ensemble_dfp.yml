@@ -7,7 +7,7 @@
 # weighing the return four times the energy, an action every 4 env steps), and half of the
 # training episodes acting for their goal: exploring by uncertainty in every episode, the greedy
 # policy ended at -136 and -132 on seeds 69 and 70 (DFP: -104, -101); with these, seeds 69-72
-# and fresh seeds 73-78 end solved, 10 of 10 as DFP (docs/ensemble_dfp.md)
+# and fresh seeds 73-78 end solved, 10 of 10 as DFP (docs/reports/ensemble_mountain_car.md)
 MountainCar-v0:
   n_timesteps: !!float 2e4
   policy: 'MlpPolicy'
@@ -55,7 +55,7 @@ MiniGridDFP-Small-v0:
 
 # DFP's goal-following entry (hyperparams/dfp.yml), and half of the episodes acting for their goal:
 # with the thesis' purely exploring training, the greedy policy follows no single goal (seeds 0
-# and 1: 0.2 and 13.3 green asked for green; docs/ensemble_dfp.md, the thesis' multi-task test);
+# and 1: 0.2 and 13.3 green asked for green; docs/reports/ensemble_medium_map_goal_following.md, the thesis' multi-task test);
 # with three quarters, [1, 0] collects more green (93% of the fixed-goal model's, against 80%)
 # but seeds 0-4 meet the goal-following criteria 5, 3, 4 and 4 times of 5 (against 5 of 5 each)
 MiniGridDFP-Medium-v0:
@@ -70,12 +70,12 @@ MiniGridDFP-Medium-v0:
   # The greedy policy acts with a moving average of the weights, as DFP's medium entry: seeds 0-4
   # met the four criteria in 5, 5, 4, 5 of 5 and [1, 0] collected 92% of the fixed-goal model's
   # green, against the same runs' trained weights' 4, 5, 4, 5 and 86%; seeds 5-9 5 of 5 each and
-  # 83% (DFP's entry: 97%; docs/ensemble_dfp.md)
+  # 83% (DFP's entry: 97%; docs/reports/ensemble_medium_map_goal_following.md)
   weight_averaging_tau: 0.001
   # Every episode that starts in the last fifth (one buffer length) acts for its goal, so that the
   # final predictions are the futures of the greedy policy's own data: seeds 0-4 met the criteria in
   # 5, 5, 4, 5 of 5 at 93% of the reference's green (explored until the end: 5, 5, 4, 5 and 92%),
-  # seeds 5-9 in 5 of 5 each at 92% (before: 83%; DFP's entry: 97%; docs/ensemble_dfp.md).
+  # seeds 5-9 in 5 of 5 each at 92% (before: 83%; DFP's entry: 97%; docs/reports/ensemble_medium_map_goal_following.md).
   # Ending at half the training was worse: 86% on seeds 0-4, 82% on seeds 5-9
   uncertainty_exploration_end: 0.8
   # Goal-agnostic training: any goal works at test time. Drawn per weight, not as DFP's entry now
