@@ -6,7 +6,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from sb3_dfp.common.wrappers import Measure, MeasurementWrapper
+from sb3_dfp.common.wrappers import CumulativeReward, MeasurementWrapper
 
 # Acrobot's constants (gymnasium's AcrobotEnv): both links 1 kg, 1 m, centre of mass halfway, inertia 1
 _GRAVITY = 9.8
@@ -15,7 +15,7 @@ _UPRIGHT_ENERGY = _GRAVITY * (1.5 + 0.5)  # both links straight up, at rest: the
 TOP_GOAL = (0.0, 1.0, 1.0)
 
 
-class AcrobotMeasure(Measure):
+class AcrobotMeasure(CumulativeReward):
     """
     Acrobot-v1's measurements, computed from its observation [cos t1, sin t1, cos t2, sin t2, w1, w2]:
 
@@ -32,14 +32,8 @@ class AcrobotMeasure(Measure):
     n_measurements = 3
     names = ("height", "energy", "return")
 
-    def __init__(self) -> None:
-        self.episode_return = 0.0
-
-    def reset(self) -> None:
-        self.episode_return = 0.0
-
     def __call__(self, observation: Any, reward: float, info: dict[str, Any]) -> np.ndarray:
-        self.episode_return += reward
+        (episode_return,) = super().__call__(observation, reward, info)
         cos1, sin1, cos2, sin2, w1, w2 = (float(value) for value in observation)
         cos12 = cos1 * cos2 - sin1 * sin2  # cos(t1 + t2)
         height = -cos1 - cos12
@@ -47,7 +41,7 @@ class AcrobotMeasure(Measure):
         # The links' inertia matrix (gymnasium's d1, d2 and m2 lc2^2 + I2) applied to the velocities
         kinetic = 0.5 * ((3.5 + cos2) * w1**2 + 2 * (1.25 + 0.5 * cos2) * w1 * w2 + 1.25 * w2**2)
         energy = _UPRIGHT_ENERGY if height > 1.0 else min(potential + kinetic, _UPRIGHT_ENERGY)
-        return np.array([height, energy, self.episode_return], dtype=np.float32)
+        return np.array([height, energy, episode_return], dtype=np.float32)
 
 
 class AcrobotMeasurements(MeasurementWrapper):

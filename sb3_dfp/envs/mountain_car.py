@@ -6,7 +6,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from sb3_dfp.common.wrappers import Measure, MeasurementWrapper
+from sb3_dfp.common.wrappers import CumulativeReward, MeasurementWrapper
 
 # MountainCar's gravity term: velocity += ... - GRAVITY * cos(3 * position)
 _GRAVITY = 0.0025
@@ -16,7 +16,7 @@ _MAX_SPEED = 0.07
 _MAX_ENERGY = _GRAVITY / 3 + _MAX_SPEED**2 / 2
 
 
-class MountainCarMeasure(Measure):
+class MountainCarMeasure(CumulativeReward):
     """
     Measurements of MountainCar's state, chosen by name:
 
@@ -36,17 +36,14 @@ class MountainCarMeasure(Measure):
         unknown = [name for name in names if name not in self.available]
         if unknown or not names:
             raise ValueError(f"Unknown MountainCar measurements {unknown}: choose among {self.available}.")
+        super().__init__()
         self.names = tuple(names)
         self.n_measurements = len(self.names)
-        self.episode_return = 0.0
-
-    def reset(self) -> None:
-        self.episode_return = 0.0
 
     def __call__(self, observation: Any, reward: float, info: dict[str, Any]) -> np.ndarray:
-        self.episode_return += reward
+        (episode_return,) = super().__call__(observation, reward, info)
         # (one state: plain floats, at a fraction of of_state's numpy overhead, paid at every env step)
-        values = self._values(float(observation[0]), float(observation[1]), self.episode_return)
+        values = self._values(float(observation[0]), float(observation[1]), float(episode_return))
         return np.array([values[name] for name in self.names], dtype=np.float32)
 
     def of_state(self, position: np.ndarray, velocity: np.ndarray, episode_return: np.ndarray) -> np.ndarray:
