@@ -21,6 +21,7 @@ import numpy as np
 from matplotlib.patches import Patch, Rectangle
 from minigrid.core.world_object import Goal, Lava, Wall
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import unwrap_wrapper
 from stable_baselines3.common.save_util import load_from_zip_file
 
 from sb3_dfp.common.contract import GOAL_KEY, MEASUREMENTS_KEY, OBSERVATION_KEY
@@ -60,9 +61,9 @@ def _wrapper_layers(env: gym.Env) -> tuple[list[gym.Wrapper], gym.Env]:
 
 
 def _measurement_wrapper(env: gym.Env) -> MeasurementWrapper:
-    for layer in _wrapper_layers(env)[0]:
-        if isinstance(layer, MeasurementWrapper):
-            return layer
+    measurement_wrapper = unwrap_wrapper(env, MeasurementWrapper)
+    if isinstance(measurement_wrapper, MeasurementWrapper):  # unwrap_wrapper's type is any gym.Wrapper
+        return measurement_wrapper
     raise ValueError("The env has no MeasurementWrapper: make it with its DFP measurements.")
 
 

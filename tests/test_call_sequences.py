@@ -194,7 +194,11 @@ class CallSequences(RuleBasedStateMachine):
         for _ in range(steps):
             env.step(np.random.randint(2, size=self.n_envs))
 
-    @rule(goal=st.lists(st.floats(-1.0, 1.0), min_size=2, max_size=2), form=INDEX_FORMS)
+    # A goal weighing no measurement (all zero in float32) is refused, so the sequences use the others
+    @rule(
+        goal=st.lists(st.floats(-1.0, 1.0), min_size=2, max_size=2).filter(lambda goal: np.float32(goal).any()),
+        form=INDEX_FORMS,
+    )
     def set_a_goal(self, goal: list[float], form: str) -> None:
         set_goal(self.model.get_env(), goal, indices=index_form(form, self.n_envs))
 

@@ -9,7 +9,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, unwrap_vec_wrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from sb3_dfp.common.contract import (
@@ -441,11 +441,9 @@ def set_goal(
         if outside:
             raise ValueError(f"set_goal was given env indices {outside}, outside the VecEnv's 0..{env.num_envs - 1}.")
         # The measurements may come from a VecEnv wrapper (DFP's default for a VecEnv of plain observations)
-        venv: VecEnv = env
-        while isinstance(venv, VecEnvWrapper) and not isinstance(venv, VecCumulativeReward):
-            venv = venv.venv
-        if isinstance(venv, VecCumulativeReward):
-            venv.set_goal(checked, indices)
+        measuring_wrapper = unwrap_vec_wrapper(env, VecCumulativeReward)
+        if measuring_wrapper is not None:
+            measuring_wrapper.set_goal(checked, indices)
         else:
             if not env.has_attr("set_goal"):
                 raise ValueError(_NO_SET_GOAL)
