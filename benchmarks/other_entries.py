@@ -395,7 +395,8 @@ def health_gathering() -> tuple[Table, list[str]]:
                 f"health at episode end (0 for a death), {thousands(budget)} steps",
                 f"{np.mean(healths):.1f} (seeds {seed_list(seeds_of(dfp))})",
                 "-",
-                f"{' / '.join(BASELINE_NAMES.values())}, seed {seed_list(baseline_seeds)}: {baseline_healths}",
+                f"{' / '.join(BASELINE_NAMES.values())}, seed {seed_list(baseline_seeds)}, "
+                f"untuned (the zoo's Atari settings): {baseline_healths}",
             )
         )
     sources = (*HEALTH_DFP["d1"], *HEALTH_DFP["d2"], *HEALTH_BASELINES)
@@ -449,7 +450,9 @@ def defend_the_center() -> tuple[Table, list[str]]:
 INTRO = (
     "Read from the result files under `docs/results/` that each entry's report names (not rerun here). Greedy test "
     "episodes, at the end of training unless a table says otherwise; mean ± sd: over the seeds' means, the sample sd "
-    "(n - 1). Tuning: the seeds a choice of the entry's settings rested on; fresh: the seeds that played no part in any."
+    "(n - 1). Tuning: the seeds a choice of the entry's settings rested on; fresh: the seeds that played no part in any. "
+    "The maps' and ViZDoom's runs were made before the 1.0 API changes, with the entries as they are now; on the 1.0 "
+    "code the small map's seed 0 keeps its verdict ([rerun](reports/rerun_1_0.md))."
 )
 SUMMARY_HEADER = header("entry", "metric", "DFP", "EnsembleDFP", "baseline")
 

@@ -274,26 +274,31 @@ def seeds_spread(runs: list[dict[str, Any]]) -> float:
     return float(np.std([run["final"]["mean"] for run in runs], ddof=1)) if len(runs) > 1 else math.nan
 
 
-def against(env_id: str, dfp: list[dict[str, Any]], algo: str, baseline: list[dict[str, Any]]) -> str:
-    """DFP's row against a baseline's in words: level within the larger of the two seed-mean sds, else ahead or short."""
+def weighed_gap(dfp: list[dict[str, Any]], baseline: list[dict[str, Any]]) -> tuple[str, str]:
+    """The verdict's word for DFP's gap to a baseline (level, ahead or short by the larger seed-mean sd) and its figures."""
     gap = mean_return(dfp) - mean_return(baseline)
     spread = max(seeds_spread(dfp), seeds_spread(baseline))
+    if math.isnan(spread):
+        return ("above" if gap >= 0 else "below"), f"{gap:+.1f}; one seed, no spread to weigh it by"
+    if abs(gap) <= spread:
+        return "level", f"{gap:+.1f}, within {spread:.1f}"
+    return ("ahead" if gap > 0 else "short"), f"{gap:+.1f}, beyond {spread:.1f}"
+
+
+def against(env_id: str, dfp: list[dict[str, Any]], algo: str, baseline: list[dict[str, Any]]) -> str:
+    """DFP's row against a baseline's in words, with the baseline's solved seeds and how many of its seeds are in."""
     planned = len(fresh_seeds(env_id, algo))
     seeds = f"{solved_seeds(env_id, baseline)} of {len(baseline)} solved"
     if len(baseline) < planned:
         seeds += f", {len(baseline)} of its {planned} seeds in"
-    if math.isnan(spread):
-        words = f"{'above' if gap >= 0 else 'below'} ({gap:+.1f}; one seed, no spread to weigh it by)"
-    elif abs(gap) <= spread:
-        words = f"level ({gap:+.1f}, within {spread:.1f})"
-    else:
-        words = f"{'ahead' if gap > 0 else 'short'} ({gap:+.1f}, beyond {spread:.1f})"
-    return f"{NAMES[algo]} {mean_return(baseline):.1f} ({seeds}): {words}"
+    word, figures = weighed_gap(dfp, baseline)
+    return f"{NAMES[algo]} {mean_return(baseline):.1f} ({seeds}): {word} ({figures})"
 
 
 def verdict(grouped: dict[tuple[str, str, int], list[dict[str, Any]]]) -> tuple[dict[str, str], str]:
     """Per env, DFP against each baseline at the baseline's own budget; and the target's count (DFP at least DQN)."""
     lines, met, short = {}, [], []
+    by_rule: dict[str, list[str]] = {}  # the rule's word against DQN: the envs it names
     for env_id in ENVS:
         dfp = grouped.get((env_id, "dfp", own_budget("dfp", env_id)))
         baselines = [
@@ -307,12 +312,14 @@ def verdict(grouped: dict[tuple[str, str, int], list[dict[str, Any]]]) -> tuple[
         dqn = dict(baselines).get("dqn")
         if dqn is not None:
             (met if mean_return(dfp) >= mean_return(dqn) else short).append(env_id)
+            by_rule.setdefault(weighed_gap(dfp, dqn)[0], []).append(env_id)
     target = "The target, DFP's mean return at least DQN's at DQN's own budget"
     if not met + short:
         return lines, f"{target}, has no DQN row to count by yet."
-    target += f" (the last column), is met on {len(met)} of {len(met) + len(short)} envs"
-    target += f", short on {', '.join(short)}." if short else "."
-    return lines, target
+    target += f" (the last column: the means alone), is met on {len(met)} of {len(met) + len(short)} envs"
+    target += f", short on {', '.join(short)}" if short else ""
+    words = ", ".join(f"{word} on {' and '.join(envs)}" for word, envs in by_rule.items())
+    return lines, f"{target}; by the rule above, DFP against DQN is {words}."
 
 
 VERDICT_RULE = (

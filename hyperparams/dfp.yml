@@ -6,8 +6,9 @@
 # 32 steps; the mechanical energy changes within the horizon while the car swings up.
 # Tuned with the Optuna route (trial 44 of 65 at 40k steps, docs/results/optuna_mountain_car.md),
 # then an action every 4 env steps (the DFP paper's frame skip): the 32-step offset sees 128 env
-# steps. At the same env steps as before (docs/dfp.md): the schedules, the random warm-up
-# (1000 env steps) and 4 gradient steps per 16 env steps; 80k env steps in all.
+# steps. At the same env steps as before (docs/reports/mountain_car_action_repeat.md): the
+# schedules, the random warm-up (1000 env steps) and 4 gradient steps per 16 env steps; 80k env
+# steps in all.
 MountainCar-v0:
   n_timesteps: !!float 2e4
   policy: 'MlpPolicy'

@@ -32,7 +32,8 @@ MountainCar-v0:
   # (no perception_arch: the measurements are the only input)
   policy_kwargs: "dict(measurement_arch=[128, 128], goal_arch=[128, 128], stream_arch=[1024])"
 
-# The cumulative reward is the one measurement (goal [1])
+# The cumulative reward is the one measurement (goal [1]): a starting point with no runs of its own
+# yet (DFP's CartPole entry has since added the edge distance)
 CartPole-v1:
   n_timesteps: !!float 5e4
   policy: 'MlpPolicy'
@@ -46,7 +47,8 @@ CartPole-v1:
 
 # The thesis' maps: measurements [green, blue] goals reached. Scaled, the counters stay
 # well-sized inputs as a good policy reaches 20 (small map, seed 0: the optimal 20 goals per
-# episode from 15k to 25k steps, against 15k to 20k unscaled)
+# episode from 15k to 25k steps, against 15k to 20k unscaled). Those are DFP's runs: EnsembleDFP
+# has none on this map yet
 MiniGridDFP-Small-v0:
   n_timesteps: !!float 3e4
   policy: 'MlpPolicy'
@@ -84,15 +86,15 @@ MiniGridDFP-Medium-v0:
     goal_space: pos-neg
 
 # The counters read at / 5 as before the separate input scales: at / 100 seeds 0 and 1 never
-# found blue in 100k steps (they did at 51k and 75k at / 5; docs/ensemble_dfp.md).
-# Exploration (docs/ensemble_dfp.md, large map diagnosis): no epsilon (random turns in the lava
+# found blue in 100k steps (at / 5 they did, at 51k and 75k; docs/reports/ensemble_large_map_diagnosis.md).
+# Exploration (docs/reports/ensemble_large_map_exploration.md): no epsilon (random turns in the lava
 # corridor end the walk), a buffer as long as the run (the few blue visits are not evicted), and
 # half of the episodes acting for their goal (they go back to what the members have learned),
 # and a quarter of each batch among the rows before a blue visit (event replay: green and blue
 # share half of the batch), so that a few visits are learned from before the next ones.
 # Seeds 1-5 at 100k steps: without the event replay blue was reached 0-12 times per seed and the
 # greedy policy asked for blue got it once per episode in none; with it, 13-135 times and in 4 of 5.
-# The budget is the issue's largest, 200k: 36-283 times and in 5 of 5 (docs/ensemble_dfp.md).
+# At 200k steps, the largest budget tried: 36-283 times and in 5 of 5 (docs/ensemble_dfp.md).
 MiniGridDFP-Large-v0:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
@@ -106,7 +108,7 @@ MiniGridDFP-Large-v0:
   env_kwargs:
     goal_space: pos-neg
 
-# The DFP paper's domain (extra [vizdoom]): health, scaled as in the paper
+# The DFP paper's domain (extra [vizdoom]): health, scaled as in the paper; no EnsembleDFP runs yet
 VizdoomDFP-HealthGathering-v1:
   n_timesteps: !!float 2e5
   policy: 'CnnPolicy'

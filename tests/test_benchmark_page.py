@@ -58,7 +58,7 @@ def test_a_quoted_results_table_says_which_runs_are_not_in_yet(page):
         assert after_rows[:2] == ["", zoo_benchmark.not_yet_run(zoo_benchmark.RUNS)]
         # then the verdict, which the page writes by its rule
         assert after_rows[3] == zoo_benchmark.VERDICT_RULE and after_rows[-1].startswith(
-            "The target, DFP's mean return at least DQN's at DQN's own budget (the last column), is met on "
+            "The target, DFP's mean return at least DQN's at DQN's own budget (the last column: the means alone), is met on "
         )
 
 
@@ -246,7 +246,21 @@ def test_the_verdict_weighs_every_gap_by_the_larger_seed_spread_and_says_which_r
         "- **CartPole-v1**: DFP 400.0 (0 of 3 solved) against DQN 380.0 (0 of 3 solved, 3 of its 5 seeds in): "
         "level (+20.0, within 20.0)."
     )
-    assert target.endswith("DQN's own budget (the last column), is met on 1 of 1 envs.")
+    assert target.endswith(
+        "(the last column: the means alone), is met on 1 of 1 envs; "
+        "by the rule above, DFP against DQN is level on CartPole-v1."
+    )
+    # The target counts the means alone, the rule's words the gaps weighed: a second env short by both
+    acrobot = {
+        ("Acrobot-v1", algo, 100_000): [
+            fake_run("Acrobot-v1", algo, i, [mean, mean], [mean], 100_000) for i, mean in enumerate(seed_means)
+        ]
+        for algo, seed_means in (("dfp", [-95.0, -90.0, -85.0]), ("dqn", [-71.0, -70.0, -69.0]))
+    }
+    assert zoo_benchmark.verdict(grouped | acrobot)[1].endswith(
+        "is met on 1 of 2 envs, short on Acrobot-v1; "
+        "by the rule above, DFP against DQN is level on CartPole-v1, short on Acrobot-v1."
+    )
     # QR-DQN 479 with sd 1: beyond DFP's own sd of 10, so short, and the larger spread is DFP's
     grouped[("CartPole-v1", "qrdqn", 50_000)] = row("qrdqn", [478.0, 479.0, 480.0, 478.0, 480.0])
     assert zoo_benchmark.verdict(grouped)[0]["CartPole-v1"].endswith(
@@ -262,7 +276,7 @@ def test_the_verdict_weighs_every_gap_by_the_larger_seed_spread_and_says_which_r
     grouped = {("CartPole-v1", "dfp", 50_000): row("dfp", [400.0]), ("CartPole-v1", "dqn", 50_000): row("dqn", [300.0])}
     lines, target = zoo_benchmark.verdict(grouped)
     assert lines["CartPole-v1"].endswith("above (+100.0; one seed, no spread to weigh it by).") and target.endswith(
-        "1 of 1 envs."
+        "1 of 1 envs; by the rule above, DFP against DQN is above on CartPole-v1."
     )
 
 

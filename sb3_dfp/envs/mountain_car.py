@@ -92,10 +92,10 @@ class MountainCarMeasurements(MeasurementWrapper):
 class MountainCarEnergyMeasurements(MountainCarMeasurements):
     """
     MountainCar-v0 with the thesis' measurements and the mechanical energy,
-    [position, velocity, energy, return], goal [0, 0, 1, 1]: the energy changes within DFP's
-    32-step horizon while the car swings up, which the thesis' measurements alone do not show
-    from the valley. The project's MountainCar setup (``hyperparams/dfp.yml``, which weighs the
-    return four times the energy: goal [0, 0, 1, 4]).
+    [position, velocity, energy, return]: the energy changes within DFP's 32-step horizon while
+    the car swings up, which the thesis' measurements alone do not show from the valley. The
+    default goal is the shipped entry's (``hyperparams/dfp.yml``), [0, 0, 1, 4]: the return weighs
+    four times the energy.
 
     :param env: a MountainCar env
     :param goal: the fixed goal, one weight per measurement
@@ -106,7 +106,7 @@ class MountainCarEnergyMeasurements(MountainCarMeasurements):
     def __init__(
         self,
         env: gym.Env,
-        goal: Sequence[float] = (0.0, 0.0, 1.0, 1.0),
+        goal: Sequence[float] = (0.0, 0.0, 1.0, 4.0),
         goal_space: str | None = None,
         keep_observation: bool = False,
     ):
