@@ -11,6 +11,7 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import DictReplayBuffer
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecFrameStack, VecNormalize
 
 from sb3_dfp import DFP, EnsembleDFP, EventReplayBuffer, MeasurementWrapper, MultiHorizonReplayBuffer, set_goal
@@ -152,6 +153,25 @@ def test_bad_goals_are_clear_value_errors(make, message):
 def test_envs_that_would_break_the_measurements_are_refused(make_env, message):
     with pytest.raises(ValueError, match=message):
         small_model(env=make_env())
+
+
+def test_reward_from_goal_above_a_monitor_is_refused_and_below_it_the_monitor_counts_the_goal():
+    wrapper_kwargs = dict(measure=corridor_measurements, n_measurements=3, goal=(1.0, 0.0, 0.5), reward_from_goal=True)
+    with pytest.raises(ValueError, match="a Monitor already wraps"):
+        MeasurementWrapper(Monitor(TwoGoalCorridor()), **wrapper_kwargs)
+    # make_vec_env (and the RL Zoo's env_wrapper) put the wrapper above their Monitor
+    with pytest.raises(ValueError, match="a Monitor already wraps"):
+        make_vec_env(TwoGoalCorridor, wrapper_class=MeasurementWrapper, wrapper_kwargs=wrapper_kwargs)
+    # Below it (in the env's maker, as the maps'): the Monitor's episode return is the goal's, green - steps / 2
+    env = Monitor(MeasurementWrapper(TwoGoalCorridor(), **wrapper_kwargs))
+    observation, _ = env.reset(seed=0)
+    first, done = observation["measurements"], False
+    while not done:
+        observation, _, terminated, truncated, info = env.step(env.action_space.sample())
+        done = terminated or truncated
+    assert info["episode"]["r"] == pytest.approx(np.dot([1.0, 0.0, 0.5], observation["measurements"] - first))
+    green = info["episode"]["r"] + 0.5 * info["episode"]["l"]
+    assert green >= 0 and green == int(green)
 
 
 def test_actions_must_start_at_zero():

@@ -62,6 +62,19 @@ def test_continued_training_keeps_the_decayed_learning_rate():
     assert pytest.approx(1e-4) in restarted.rates and learning_rate(model) == pytest.approx(2e-5)
 
 
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_a_budget_of_zero_takes_no_step_as_in_sb3(model_class, tmp_path):
+    # A tuning loop's remaining budget can be 0: a fresh model, a trained one, and an untrained one loaded
+    model = small_model(model_class, seed=0)
+    model.learn(0)
+    assert model.num_timesteps == 0 and model.replay_buffer.size() == 0
+    model.save(tmp_path / "untrained")
+    model_class.load(tmp_path / "untrained", env=corridor_env()).learn(0, reset_num_timesteps=False)
+    model.learn(60)
+    model.learn(0, reset_num_timesteps=False)
+    assert model.num_timesteps == 60
+
+
 def test_the_decay_composes_with_a_schedule():
     model = small_model(env=cart_pole_env(), learning_rate=lambda progress_remaining: 1e-3, seed=0)
     model.learn(300)

@@ -15,7 +15,7 @@ from rl_zoo3.utils import get_wrapper_class
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from sb3_dfp import DFP, CumulativeReward, Measure, MeasurementWrapper, set_goal
+from sb3_dfp import DFP, CumulativeReward, Measure, MeasurementWrapper, VecCumulativeReward, set_goal
 from sb3_dfp.envs import MountainCarEnergyMeasurements, make_dfp_env
 from sb3_dfp.envs.corridor import TwoGoalCorridor, corridor_measurements
 
@@ -100,6 +100,29 @@ def test_a_plain_vec_env_measures_each_envs_return():
     starts = np.roll(ends, 1, axis=0)[1:]
     assert (measurements[1:][starts] == 0).all()
     np.testing.assert_array_equal(model.env.reset()["goal"], [[1.0], [1.0]])
+
+
+def test_a_plain_vec_env_of_discrete_observations_keeps_its_last_observation():
+    # FrozenLake's observation is a plain int, the terminal one in the step's info too
+    venv = VecCumulativeReward(make_vec_env("FrozenLake-v1", n_envs=2, seed=0))
+    venv.reset()
+    actions = np.random.default_rng(0).integers(4, size=(200, 2))
+    returns, ends = np.zeros(2), 0
+    for step_actions in actions:
+        _, rewards, dones, infos = venv.step(step_actions)
+        returns += rewards
+        for env_index in np.flatnonzero(dones):
+            last = infos[env_index]["terminal_observation"]
+            # the last cell (the goal, 15, where it paid), and the episode's return as the measurement
+            assert 0 <= int(last["observation"]) < 16 and (rewards[env_index] == 0 or int(last["observation"]) == 15)
+            np.testing.assert_array_equal(last["measurements"], [returns[env_index]])
+            returns[env_index], ends = 0.0, ends + 1
+    assert ends > 4
+    # and DFP trains on such a VecEnv through its episode ends
+    with pytest.warns(UserWarning, match="cumulative reward"):
+        model = DFP("MlpPolicy", make_vec_env("FrozenLake-v1", n_envs=2, seed=0), learning_starts=0, policy_kwargs=SMALL_NET)
+    model.learn(300)
+    assert (model.replay_buffer.dones[: model.replay_buffer.pos] > 0).any()
 
 
 def test_one_measure_instance_keeps_one_state_per_env():

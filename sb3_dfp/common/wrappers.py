@@ -9,6 +9,8 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from stable_baselines3.common.env_util import unwrap_wrapper
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, unwrap_vec_wrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
@@ -257,7 +259,8 @@ class MeasurementWrapper(EnvCallCounter):
         observation is already a Dict keeps its own keys instead, as SB3 has no nested spaces)
     :param reward_from_goal: replace the env's reward by the goal-weighted change of the
         measurements, ``goal . (m[t+1] - m[t])``: for tasks defined by their measurements (the
-        MiniGrid maps), so that episode rewards (Monitor, evaluation, Optuna) count what the goal asks for
+        MiniGrid maps), so that episode rewards (Monitor, evaluation, Optuna) count what the goal asks for;
+        refused above a Monitor, which would count the env's own
     """
 
     def __init__(
@@ -271,6 +274,13 @@ class MeasurementWrapper(EnvCallCounter):
         reward_from_goal: bool = False,
     ):
         super().__init__(env)
+        if reward_from_goal and unwrap_wrapper(env, Monitor) is not None:
+            raise ValueError(
+                "reward_from_goal=True on an env that a Monitor already wraps: the Monitor, and the evaluations that read it, "
+                "would count the env's own reward, not the goal's. Apply MeasurementWrapper below the Monitor: in the env's "
+                "maker (a registered id whose entry point wraps it, as the maps' do), not as make_vec_env's wrapper_class or "
+                "an RL Zoo env_wrapper, which SB3 puts above its Monitor."
+            )
         self.measure = own_measure(measure)
         if n_measurements is None:
             n_measurements = getattr(self.measure, "n_measurements", None)
@@ -410,8 +420,9 @@ class VecCumulativeReward(VecEnvWrapper):
         for env_index in np.flatnonzero(dones):
             # The episode's last observation, which the replay buffer stores as the next one
             if "terminal_observation" in infos[env_index]:
+                # (as an array: a Discrete observation comes as a plain int)
                 last = self._dict_observation(
-                    infos[env_index]["terminal_observation"][None], self.episode_returns[[env_index]], [env_index]
+                    np.asarray(infos[env_index]["terminal_observation"])[None], self.episode_returns[[env_index]], [env_index]
                 )
                 infos[env_index]["terminal_observation"] = {key: value[0] for key, value in last.items()}
         self.episode_returns[dones] = 0.0

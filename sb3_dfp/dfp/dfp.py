@@ -404,8 +404,9 @@ class DFP(OffPolicyAlgorithm):
             # moves more there comes from a wrapper above the counter that makes several calls a step
             self._start_counts()
             # SB3 moves the progress after each step only: the episodes starting now read this call's
-            # (not the last call's end, or a loaded model's)
-            self._update_current_progress_remaining(self.num_timesteps, self._total_timesteps)
+            # (not the last call's end, or a loaded model's); a budget of 0 takes no step, as in SB3
+            if self._total_timesteps > 0:
+                self._update_current_progress_remaining(self.num_timesteps, self._total_timesteps)
             self._on_episode_end(np.arange(self.n_envs))
         return result
 
