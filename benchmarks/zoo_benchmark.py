@@ -343,19 +343,19 @@ def summary_row(env_id: str, algo: str, budget: int, runs: list[dict[str, Any]],
     :param dqn_mean: DQN's mean return at its own budget on the env (None: not run), the target's reference
     """
     returns = np.concatenate([run["final"]["returns"] for run in runs])
-    seed_means = [run["final"]["mean"] for run in runs]
+    mean, spread = mean_return(runs), seeds_spread(runs)
     solved = solved_seeds(env_id, runs)
     firsts = [first_at_threshold(run) for run in runs]
     own = "own" if budget == own_budget(algo, env_id) else "DFP's"
     rates = [run["env_steps"] / run["training_seconds"] for run in runs]
     roles = "+".join(sorted({seed_role(run["env"], run["algo"], run["seed"]) for run in runs}))
     return (
-        f"| {NAMES[algo]} | {env_id} | {budget / 1000:g}k ({own}) | {np.mean(returns):.1f} | {np.std(returns, ddof=1):.1f} "
-        f"| {f'{np.std(seed_means, ddof=1):.1f}' if len(runs) > 1 else '-'} | {len(returns)} | {solved} of {len(runs)} "
+        f"| {NAMES[algo]} | {env_id} | {budget / 1000:g}k ({own}) | {mean:.1f} | {np.std(returns, ddof=1):.1f} "
+        f"| {'-' if math.isnan(spread) else f'{spread:.1f}'} | {len(returns)} | {solved} of {len(runs)} "
         f"| {median_steps([first[0] for first in firsts])} "
         f"| {seconds(float(np.median([first[1] for first in firsts])))} "
         f"| {np.median(rates):.0f} ({min(rates):.0f}-{max(rates):.0f}) | {len(runs)} {roles} "
-        f"| {'-' if algo == 'dqn' and own == 'own' else against_dqn(algo, float(np.mean(returns)), dqn_mean)} |"
+        f"| {'-' if algo == 'dqn' and own == 'own' else against_dqn(algo, mean, dqn_mean)} |"
     )
 
 
