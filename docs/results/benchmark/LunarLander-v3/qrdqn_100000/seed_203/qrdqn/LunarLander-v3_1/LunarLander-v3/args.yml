@@ -1,0 +1,13 @@
+!!python/object/apply:collections.OrderedDict
+- - - algo
+    - qrdqn
+  - - env
+    - LunarLander-v3
+  - - log_folder
+    - /work/main/docs/results/benchmark/LunarLander-v3/qrdqn_100000/seed_203
+  - - n_timesteps
+    - 100000
+  - - num_threads
+    - 1
+  - - seed
+    - 203
