@@ -285,13 +285,13 @@ def weighed_gap(dfp: list[dict[str, Any]], baseline: list[dict[str, Any]]) -> tu
     return ("ahead" if gap > 0 else "short"), f"{gap:+.1f}, beyond {spread:.1f}"
 
 
-def against(env_id: str, dfp: list[dict[str, Any]], algo: str, baseline: list[dict[str, Any]]) -> str:
-    """DFP's row against a baseline's in words, with the baseline's solved seeds and how many of its seeds are in."""
+def against(env_id: str, algo: str, baseline: list[dict[str, Any]], gap: tuple[str, str]) -> str:
+    """DFP's gap to a baseline (``weighed_gap``) in words, with the baseline's solved seeds and how many are in."""
     planned = len(fresh_seeds(env_id, algo))
     seeds = f"{solved_seeds(env_id, baseline)} of {len(baseline)} solved"
     if len(baseline) < planned:
         seeds += f", {len(baseline)} of its {planned} seeds in"
-    word, figures = weighed_gap(dfp, baseline)
+    word, figures = gap
     return f"{NAMES[algo]} {mean_return(baseline):.1f} ({seeds}): {word} ({figures})"
 
 
@@ -306,13 +306,14 @@ def verdict(grouped: dict[tuple[str, str, int], list[dict[str, Any]]]) -> tuple[
         ]
         if dfp is None or not baselines:
             continue
-        comparisons = "; ".join(against(env_id, dfp, algo, runs) for algo, runs in baselines)
+        gaps = {algo: weighed_gap(dfp, runs) for algo, runs in baselines}
+        comparisons = "; ".join(against(env_id, algo, runs, gaps[algo]) for algo, runs in baselines)
         solved = f"{solved_seeds(env_id, dfp)} of {len(dfp)} solved"
         lines[env_id] = f"- **{env_id}**: DFP {mean_return(dfp):.1f} ({solved}) against {comparisons}."
         dqn = dict(baselines).get("dqn")
         if dqn is not None:
             (met if mean_return(dfp) >= mean_return(dqn) else short).append(env_id)
-            by_rule.setdefault(weighed_gap(dfp, dqn)[0], []).append(env_id)
+            by_rule.setdefault(gaps["dqn"][0], []).append(env_id)
     target = "The target, DFP's mean return at least DQN's at DQN's own budget"
     if not met + short:
         return lines, f"{target}, has no DQN row to count by yet."
